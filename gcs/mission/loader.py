@@ -1,0 +1,494 @@
+"""Load and validate a mission file (YAML, schema_version 1) into a Mission (docs/mission-file.md).
+
+The text is composed to PyYAML nodes (not loaded to dicts) so that every problem can name its line,
+duplicate keys can be detected, and no Python object is built from an unchecked value. Every
+problem raises MissionError with one line:
+
+    <file>:<line>: <dotted.key> = <value>: <what is wrong>; <how to fix>
+
+A Mission is only built after the whole file has passed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from pathlib import Path
+from typing import NoReturn
+
+import yaml
+from yaml.constructor import SafeConstructor
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+
+from gcs.errors import MissionError
+from gcs.mission.model import (
+    AxisGains,
+    Boundary,
+    LinkSettings,
+    Mission,
+    SplineSettings,
+    Vec3,
+    VehicleSettings,
+)
+from protocols.thrust import G
+
+SCHEMA_VERSION = 1
+
+_TAG = "tag:yaml.org,2002:"
+_STR, _INT, _FLOAT, _BOOL, _NULL = (_TAG + t for t in ("str", "int", "float", "bool", "null"))
+# YAML 1.1 (PyYAML) reads an exponent without a dot (`1e-3`) as a string; accept it when unquoted.
+_PLAIN_EXP_NUMBER = re.compile(r"[-+]?(\d[\d_]*(\.[\d_]*)?|\.\d[\d_]*)[eE][-+]?\d+\Z")
+_CONSTRUCTOR = SafeConstructor()
+_SHOW_LIMIT = 60
+
+# Allowed keys per section, in documentation order: name -> required?
+TOP_KEYS = {
+    "schema_version": True, "name": True, "waypoints": True, "boundary": False, "limits": True,
+    "spline": False, "tracker": True, "flight": True, "vehicle": False, "link": False,
+}
+WAYPOINT_KEYS = {"positions_m": True, "times_s": True}
+BOUNDARY_KEYS = {
+    "initial_velocity_m_s": False, "initial_acceleration_m_s2": False,
+    "final_velocity_m_s": False, "final_acceleration_m_s2": False,
+}
+LIMIT_KEYS = {
+    "eps_d_deg": True, "delta_g_over_g": False, "delta_g_m_s2": False,
+    "thrust_limit_m_s2": True, "g_m_s2": False,
+}
+SPLINE_KEYS = {"degree": False, "control_points": False, "constraint_mode": False, "samples": False,
+               "refine": False}
+TRACKER_KEYS = {"rate_hz": True, "eps_c_deg": False, "yaw_rate_deg_s": False, "gains": True}
+GAIN_AXES = {"x": True, "y": True, "z": True}
+GAIN_KEYS = {"k1": True, "k2": True}
+FLIGHT_KEYS = {"hover_s": True}
+VEHICLE_KEYS = {"mass_kg": False, "start": False}
+LINK_KEYS = {"url": False}
+
+_HINTS = {
+    "schema_version": "schema_version: 1",
+    "name": "name: my-mission",
+    "waypoints": "a waypoints section with positions_m and times_s",
+    "limits": "a limits section with eps_d_deg, delta_g_over_g and thrust_limit_m_s2",
+    "tracker": "a tracker section with rate_hz and gains",
+    "flight": "flight: {hover_s: 5}",
+    "waypoints.positions_m": "positions_m: [[x, y, z], ...] in metres, at least 2",
+    "waypoints.times_s": "times_s: [t0, t1, ...] in seconds, one per waypoint",
+    "limits.eps_d_deg": "eps_d_deg: 5 (degrees, in (0, 90); paper Table 1)",
+    "limits.thrust_limit_m_s2": "thrust_limit_m_s2: 20.18 (paper eq. 4)",
+    "tracker.rate_hz": "rate_hz: 100 (Hz, in (0, 1000])",
+    "tracker.gains": "gains: {x: {k1: 1, k2: 2}, y: {k1: 1, k2: 2}, z: {k1: 2, k2: 3}} (paper Table 2)",
+    "flight.hover_s": "hover_s: 5 (seconds, >= 0)",
+}
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _render(node: Node, depth: int = 0) -> str:
+    if isinstance(node, ScalarNode):
+        if node.tag == _STR and node.style is not None:
+            return repr(node.value)
+        return node.value if node.value != "" else "null"
+    if depth >= 3:
+        return "..."
+    if isinstance(node, SequenceNode):
+        return "[" + ", ".join(_render(n, depth + 1) for n in node.value[:8]) + "]"
+    if isinstance(node, MappingNode):
+        items = (f"{_render(k, depth + 1)}: {_render(v, depth + 1)}" for k, v in node.value[:8])
+        return "{" + ", ".join(items) + "}"
+    return "?"
+
+
+def _show(node: Node | None) -> str:
+    if node is None:
+        return "<missing>"
+    text = _one_line(_render(node))
+    return text if len(text) <= _SHOW_LIMIT else text[: _SHOW_LIMIT - 3] + "..."
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _kind(node: Node) -> str:
+    if isinstance(node, MappingNode):
+        return "a mapping"
+    if isinstance(node, SequenceNode):
+        return "a list"
+    return {_STR: "a string", _BOOL: "a boolean", _NULL: "null (an empty value)",
+            _INT: "an integer", _FLOAT: "a number"}.get(node.tag, f"a value tagged {node.tag}")
+
+
+class _Checker:
+    """Validates composed nodes; each method returns a plain Python value or raises MissionError."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self._key_of: dict[int, Node] = {}  # id(value node) -> its key node, for "missing key" lines
+
+    def error(self, node: Node | None, path: str, value: str, what: str, fix: str) -> MissionError:
+        where = self.source if node is None else f"{self.source}:{node.start_mark.line + 1}"
+        return MissionError(_one_line(f"{where}: {path or '(document)'} = {value}: {what}; {fix}"))
+
+    def fail(self, node: Node | None, path: str, value: str, what: str, fix: str) -> NoReturn:
+        raise self.error(node, path, value, what, fix)
+
+    # -- mappings --------------------------------------------------------------------------------
+    def entries(self, node: Node, path: str, keys: dict[str, bool]) -> dict[str, tuple[Node, Node]]:
+        """Key -> (key node, value node), with duplicate keys rejected; keys not yet checked."""
+        where = path or "the top level"
+        if not isinstance(node, MappingNode):
+            self.fail(node, path, _show(node), f"must be a mapping, not {_kind(node)}",
+                      f"write {where} as `key: value` lines with keys {', '.join(keys)}")
+        found: dict[str, tuple[Node, Node]] = {}
+        for key_node, value_node in node.value:
+            if not isinstance(key_node, ScalarNode):
+                self.fail(key_node, _join(path, _show(key_node)), _show(value_node),
+                          "a key must be a plain name", f"use one of: {', '.join(keys)}")
+            name = key_node.value
+            if name in found:
+                first = found[name][0].start_mark.line + 1
+                self.fail(key_node, _join(path, name), _show(value_node),
+                          f"duplicate key (already given at line {first})", "keep only one of them")
+            found[name] = (key_node, value_node)
+            self._key_of[id(value_node)] = key_node
+        return found
+
+    def check_keys(self, node: Node, path: str, found: dict[str, tuple[Node, Node]],
+                   keys: dict[str, bool]) -> dict[str, Node]:
+        where = path or "the top level"
+        for name, (key_node, value_node) in found.items():
+            if name not in keys:
+                close = difflib.get_close_matches(name, list(keys), n=1, cutoff=0.6)
+                hint = f"did you mean '{close[0]}'? " if close else ""
+                self.fail(key_node, _join(path, name), _show(value_node), f"unknown key in {where}",
+                          f"{hint}allowed keys: {', '.join(keys)}")
+        for name, required in keys.items():
+            if required and name not in found:
+                dotted = _join(path, name)
+                hint = _HINTS.get(dotted, f"{name}: ...")
+                self.fail(self.key_node(node), dotted, "<missing>",
+                          f"required key is missing in {where}", f"add {hint}")
+        return {name: value_node for name, (_key, value_node) in found.items()}
+
+    def key_node(self, node: Node) -> Node:
+        """The key line of a section (where "missing" is reported), else the node itself."""
+        return self._key_of.get(id(node), node)
+
+    def mapping(self, node: Node, path: str, keys: dict[str, bool]) -> dict[str, Node]:
+        return self.check_keys(node, path, self.entries(node, path, keys), keys)
+
+    # -- scalars ---------------------------------------------------------------------------------
+    def _raw_number(self, node: Node, path: str) -> float | int:
+        if isinstance(node, ScalarNode):
+            try:
+                if node.tag == _INT:
+                    return _CONSTRUCTOR.construct_yaml_int(node)
+                if node.tag == _FLOAT:
+                    return _CONSTRUCTOR.construct_yaml_float(node)
+            except (ValueError, TypeError, OverflowError):
+                self.fail(node, path, _show(node), "is not a valid number", "write a plain decimal number")
+            if node.tag == _STR and node.style is None and _PLAIN_EXP_NUMBER.match(node.value):
+                return float(node.value.replace("_", ""))
+            if node.tag == _STR:
+                self.fail(node, path, _show(node), "must be a number, not a string",
+                          "write the number without quotes")
+        raise self.error(node, path, _show(node), f"must be a number, not {_kind(node)}",
+                         "write a plain number")
+
+    def number(self, node: Node, path: str, *, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = True, hi_open: bool = True, unit: str = "") -> float:
+        raw = self._raw_number(node, path)
+        try:
+            value = float(raw)
+        except OverflowError:
+            self.fail(node, path, _show(node), "is too large", "use a realistic value")
+        if not math.isfinite(value):
+            self.fail(node, path, _show(node), "must be a finite number (not NaN or infinity)",
+                      "write a finite value")
+        below = lo is not None and (value <= lo if lo_open else value < lo)
+        above = hi is not None and (value >= hi if hi_open else value > hi)
+        if below or above:
+            left = "" if lo is None else f"{'(' if lo_open else '['}{lo:g}"
+            right = "" if hi is None else f"{hi:g}{')' if hi_open else ']'}"
+            if lo is None:
+                rng = f"{'<' if hi_open else '<='} {hi:g}"
+            elif hi is None:
+                rng = f"{'>' if lo_open else '>='} {lo:g}"
+            else:
+                rng = f"in {left}, {right}"
+            self.fail(node, path, _show(node), f"out of range, must be {rng}{unit}",
+                      f"choose a value {rng}{unit}")
+        return value
+
+    def integer(self, node: Node, path: str, lo: int, hi: int) -> int:
+        if not (isinstance(node, ScalarNode) and node.tag == _INT):
+            what = _kind(node) if not (isinstance(node, ScalarNode) and node.tag == _FLOAT) else "a fraction"
+            self.fail(node, path, _show(node), f"must be an integer, not {what}",
+                      f"write a whole number in {lo}..{hi}")
+        try:
+            value = _CONSTRUCTOR.construct_yaml_int(node)
+        except (ValueError, TypeError):
+            self.fail(node, path, _show(node), "is not a valid integer",
+                      f"write a whole number in {lo}..{hi}")
+        if not lo <= value <= hi:
+            self.fail(node, path, _show(node), f"out of range, must be in {lo}..{hi}",
+                      f"choose a whole number in {lo}..{hi}")
+        return value
+
+    def string(self, node: Node, path: str, choices: tuple[str, ...] = ()) -> str:
+        if not (isinstance(node, ScalarNode) and node.tag == _STR):
+            fix = f"use one of: {', '.join(choices)}" if choices else "write a text value (quote it)"
+            self.fail(node, path, _show(node), f"must be a string, not {_kind(node)}", fix)
+        value = node.value
+        if choices and value not in choices:
+            close = difflib.get_close_matches(value, choices, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            self.fail(node, path, _show(node), f"must be one of {', '.join(choices)}",
+                      f"{hint}use one of: {', '.join(choices)}")
+        if not value.strip():
+            self.fail(node, path, _show(node), "must not be empty", "write a non-empty value")
+        return value
+
+    def sequence(self, node: Node, path: str, what: str) -> list[Node]:
+        if not isinstance(node, SequenceNode):
+            self.fail(node, path, _show(node), f"must be a list, not {_kind(node)}", f"write {what}")
+        return list(node.value)
+
+    def vec3(self, node: Node, path: str, unit: str) -> Vec3:
+        items = self.sequence(node, path, f"a list of 3 numbers [x, y, z] in {unit}")
+        if len(items) != 3:
+            self.fail(node, path, _show(node), f"must be 3 numbers [x, y, z], got {len(items)} items",
+                      f"write [x, y, z] in {unit}")
+        x, y, z = (self.number(n, f"{path}[{i}]") for i, n in enumerate(items))
+        return (x, y, z)
+
+
+def _syntax_error(source: str, text: str, exc: yaml.YAMLError) -> MissionError:
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    problem = getattr(exc, "problem", None) or "cannot be parsed"
+    context = getattr(exc, "context", None)
+    detail = f"{problem} ({context})" if context else problem
+    if isinstance(exc, yaml.reader.ReaderError):
+        line = text.count("\n", 0, exc.position) + 1
+        return MissionError(f"{source}:{line}: (document) = <yaml>: invalid YAML: contains the character "
+                            f"{chr(exc.character)!r} "
+                            "that YAML does not allow; remove it or save the file as plain UTF-8 text")
+    where = f"{source}:{mark.line + 1}" if mark is not None else source
+    col = f" near line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return MissionError(_one_line(f"{where}: (document) = <yaml>: invalid YAML: {detail}; "
+                                  f"fix the YAML syntax{col}"))
+
+
+def parse_mission(text: str, source: str = "<memory>") -> Mission:
+    """Validate mission-file text and build the Mission; raises MissionError naming line and key."""
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as exc:
+        raise _syntax_error(source, text, exc) from None
+    except RecursionError:
+        raise MissionError(f"{source}: (document) = <yaml>: nested too deeply to parse; "
+                           "flatten the document") from None
+    ck = _Checker(source)
+    if root is None:
+        ck.fail(None, "", "<empty>", "the mission file is empty", "start it with `schema_version: 1`")
+    found = ck.entries(root, "", TOP_KEYS)
+    # The version first: a newer file should say so rather than report its new keys as unknown.
+    if "schema_version" in found:
+        version_node = found["schema_version"][1]
+        if not (isinstance(version_node, ScalarNode) and version_node.tag == _INT):
+            ck.fail(version_node, "schema_version", _show(version_node),
+                    f"must be an integer, not {_kind(version_node)}",
+                    f"write schema_version: {SCHEMA_VERSION}")
+        if _CONSTRUCTOR.construct_yaml_int(version_node) != SCHEMA_VERSION:
+            ck.fail(version_node, "schema_version", _show(version_node), "unsupported schema version",
+                    f"this ground station reads schema_version: {SCHEMA_VERSION}")
+    top = ck.check_keys(root, "", found, TOP_KEYS)
+    name = ck.string(top["name"], "name")
+    positions, times = _waypoints(ck, top["waypoints"])
+    boundary = _boundary(ck, top["boundary"]) if "boundary" in top else Boundary()
+    limits = _limits(ck, top["limits"])
+    spline = _spline(ck, top["spline"]) if "spline" in top else SplineSettings()
+    tracker = _tracker(ck, top["tracker"], eps_d_deg=limits[0])
+    flight = ck.mapping(top["flight"], "flight", FLIGHT_KEYS)
+    hover_s = ck.number(flight["hover_s"], "flight.hover_s", lo=0.0, lo_open=False, unit=" s")
+    vehicle = _vehicle(ck, top["vehicle"], positions) if "vehicle" in top else VehicleSettings()
+    link = LinkSettings()
+    if "link" in top:
+        link_keys = ck.mapping(top["link"], "link", LINK_KEYS)
+        if "url" in link_keys:
+            link = LinkSettings(url=ck.string(link_keys["url"], "link.url").strip())
+    eps_d_deg, delta_g, thrust_limit, g = limits
+    rate_hz, eps_c_deg, yaw_rate_deg_s, gains = tracker
+    return Mission(
+        name=name,
+        waypoints_W=positions,
+        waypoint_times_s=times,
+        eps_d=math.radians(eps_d_deg),
+        delta_g_m_s2=delta_g,
+        thrust_limit_m_s2=thrust_limit,
+        gains=gains,
+        eps_c=None if eps_c_deg is None else math.radians(eps_c_deg),
+        boundary=boundary,
+        spline=spline,
+        rate_hz=rate_hz,
+        hover_s=hover_s,
+        yaw_rate_r=math.radians(yaw_rate_deg_s),
+        vehicle=vehicle,
+        link=link,
+        g=g,
+        source=source,
+    )
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read and validate a mission file; raises MissionError (one line, with file and line)."""
+    source = str(path)
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise MissionError(f"{source}: (file) = {source!r}: no such mission file; "
+                           "check the path (missions/paper.yaml is the paper's mission)") from None
+    except IsADirectoryError:
+        raise MissionError(f"{source}: (file) = {source!r}: is a directory, not a mission file; "
+                           "give the path of a .yaml file") from None
+    except OSError as exc:
+        raise MissionError(_one_line(f"{source}: (file) = {source!r}: cannot be read ({exc.strerror}); "
+                                     "check the path and its permissions")) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise MissionError(f"{source}: (file) = {source!r}: is not UTF-8 text (byte {exc.start}); "
+                           "save the mission file as UTF-8") from None
+    return parse_mission(text, source)
+
+
+# -- sections --------------------------------------------------------------------------------------
+def _waypoints(ck: _Checker, node: Node) -> tuple[tuple[Vec3, ...], tuple[float, ...]]:
+    wp = ck.mapping(node, "waypoints", WAYPOINT_KEYS)
+    pos_node, time_node = wp["positions_m"], wp["times_s"]
+    items = ck.sequence(pos_node, "waypoints.positions_m", "a list of [x, y, z] positions in m")
+    if len(items) < 2:
+        ck.fail(pos_node, "waypoints.positions_m", _show(pos_node),
+                f"needs at least 2 waypoints, got {len(items)}",
+                "give the start and at least one more waypoint")
+    positions = tuple(ck.vec3(n, f"waypoints.positions_m[{i}]", "m") for i, n in enumerate(items))
+    t_items = ck.sequence(time_node, "waypoints.times_s", "a list of times in s, one per waypoint")
+    times = tuple(ck.number(n, f"waypoints.times_s[{i}]") for i, n in enumerate(t_items))
+    if len(times) != len(positions):
+        ck.fail(time_node, "waypoints.times_s", _show(time_node),
+                f"{len(times)} times for {len(positions)} waypoints",
+                "give exactly one time per waypoint in positions_m")
+    for i in range(1, len(times)):
+        if not times[i] > times[i - 1]:
+            ck.fail(t_items[i], f"waypoints.times_s[{i}]", _show(t_items[i]),
+                    f"not after the previous time {times[i - 1]:g} s", "times must strictly increase")
+    return positions, times
+
+
+def _boundary(ck: _Checker, node: Node) -> Boundary:
+    b = ck.mapping(node, "boundary", BOUNDARY_KEYS)
+    zero = (0.0, 0.0, 0.0)
+
+    def vec(key: str, unit: str) -> Vec3:
+        return ck.vec3(b[key], f"boundary.{key}", unit) if key in b else zero
+
+    return Boundary(
+        v0_W=vec("initial_velocity_m_s", "m/s"),
+        a0_W=vec("initial_acceleration_m_s2", "m/s^2"),
+        vf_W=vec("final_velocity_m_s", "m/s"),
+        af_W=vec("final_acceleration_m_s2", "m/s^2"),
+    )
+
+
+def _limits(ck: _Checker, node: Node) -> tuple[float, float, float, float]:
+    """(eps_d_deg, delta_g_m_s2, thrust_limit_m_s2, g_m_s2), checked against eqs. (29), (30), (4)."""
+    lim = ck.mapping(node, "limits", LIMIT_KEYS)
+    eps_d = ck.number(lim["eps_d_deg"], "limits.eps_d_deg", lo=0.0, hi=90.0, unit=" deg")
+    g = ck.number(lim["g_m_s2"], "limits.g_m_s2", lo=0.0, unit=" m/s^2") if "g_m_s2" in lim else G
+    has_frac, has_abs = "delta_g_over_g" in lim, "delta_g_m_s2" in lim
+    if has_frac and has_abs:
+        second = max(("delta_g_over_g", "delta_g_m_s2"), key=lambda k: lim[k].start_mark.index)
+        ck.fail(lim[second], f"limits.{second}", _show(lim[second]),
+                "both delta_g_over_g and delta_g_m_s2 are given",
+                "keep exactly one of them (the paper: delta_g_over_g: 0.05)")
+    if not (has_frac or has_abs):
+        ck.fail(ck.key_node(node), "limits.delta_g_over_g", "<missing>",
+                "the thrust band of eq. (30) is missing",
+                "add exactly one of delta_g_over_g (fraction of g, the paper: 0.05) or delta_g_m_s2")
+    if has_frac:
+        delta_g = ck.number(lim["delta_g_over_g"], "limits.delta_g_over_g", lo=0.0, hi=1.0,
+                            unit=" (g - delta_g must stay > 0, eq. 30)") * g
+        key = "delta_g_over_g"
+    else:
+        delta_g = ck.number(lim["delta_g_m_s2"], "limits.delta_g_m_s2", lo=0.0, hi=g,
+                            unit=f" m/s^2 (g - delta_g must stay > 0 with g = {g:g}, eq. 30)")
+        key = "delta_g_m_s2"
+    if not g - delta_g > 0.0:  # the fraction times g can round up to g
+        ck.fail(lim[key], f"limits.{key}", _show(lim[key]), "g - delta_g must be > 0 (eq. 30)",
+                "choose a smaller delta_g")
+    t_node = lim["thrust_limit_m_s2"]
+    thrust_limit = ck.number(t_node, "limits.thrust_limit_m_s2", lo=0.0, unit=" m/s^2")
+    if not thrust_limit > g + delta_g:
+        ck.fail(t_node, "limits.thrust_limit_m_s2", _show(t_node),
+                f"the reference thrust band g + delta_g = {g + delta_g:g} m/s^2 does not fit under it "
+                "(eqs. 4, 30)", f"raise it above {g + delta_g:g} m/s^2 or lower delta_g")
+    return eps_d, delta_g, thrust_limit, g
+
+
+def _spline(ck: _Checker, node: Node) -> SplineSettings:
+    s = ck.mapping(node, "spline", SPLINE_KEYS)
+    d = SplineSettings()
+    degree = ck.integer(s["degree"], "spline.degree", 3, 9) if "degree" in s else d.degree
+    if "control_points" in s:
+        n_cp = ck.integer(s["control_points"], "spline.control_points", degree + 1, 200)
+    else:  # the default (14) covers every allowed degree (at most 9, so at most 10 points needed)
+        n_cp = d.n_control_points
+    mode = d.constraint_mode
+    if "constraint_mode" in s:
+        mode = ck.string(s["constraint_mode"], "spline.constraint_mode", ("certified", "sampled"))
+    samples = ck.integer(s["samples"], "spline.samples", 10, 20000) if "samples" in s else d.n_samples
+    refine = ck.integer(s["refine"], "spline.refine", 1, 8) if "refine" in s else d.refine
+    return SplineSettings(degree=degree, n_control_points=n_cp, constraint_mode=mode,  # type: ignore[arg-type]
+                          n_samples=samples, refine=refine)
+
+
+def _tracker(ck: _Checker, node: Node, eps_d_deg: float
+             ) -> tuple[float, float | None, float, tuple[AxisGains, AxisGains, AxisGains]]:
+    tr = ck.mapping(node, "tracker", TRACKER_KEYS)
+    rate_hz = ck.number(tr["rate_hz"], "tracker.rate_hz", lo=0.0, hi=1000.0, hi_open=False, unit=" Hz")
+    eps_c = None
+    if "eps_c_deg" in tr:
+        eps_c = ck.number(tr["eps_c_deg"], "tracker.eps_c_deg", hi=90.0, unit=" deg")
+        if not eps_c > eps_d_deg:
+            ck.fail(tr["eps_c_deg"], "tracker.eps_c_deg", _show(tr["eps_c_deg"]),
+                    f"must be larger than limits.eps_d_deg = {eps_d_deg:g} deg (eq. 52)",
+                    f"choose a value in ({eps_d_deg:g}, 90) deg, or remove it to derive it from eq. (52)")
+    yaw_rate = 0.0
+    if "yaw_rate_deg_s" in tr:
+        yaw_rate = ck.number(tr["yaw_rate_deg_s"], "tracker.yaw_rate_deg_s")
+    axes = ck.mapping(tr["gains"], "tracker.gains", GAIN_AXES)
+    gains = []
+    for axis in ("x", "y", "z"):
+        path = f"tracker.gains.{axis}"
+        k = ck.mapping(axes[axis], path, GAIN_KEYS)
+        k1 = ck.number(k["k1"], f"{path}.k1", lo=0.0, unit=" (K_q1 of eq. 40)")
+        k2 = ck.number(k["k2"], f"{path}.k2", lo=0.0, unit=" (K_q2 of eq. 40)")
+        gains.append(AxisGains(k1=k1, k2=k2))
+    return rate_hz, eps_c, yaw_rate, (gains[0], gains[1], gains[2])
+
+
+def _vehicle(ck: _Checker, node: Node, positions: tuple[Vec3, ...]) -> VehicleSettings:
+    v = ck.mapping(node, "vehicle", VEHICLE_KEYS)
+    d = VehicleSettings()
+    mass = ck.number(v["mass_kg"], "vehicle.mass_kg", lo=0.0, unit=" kg") if "mass_kg" in v else d.mass_kg
+    start = d.start
+    if "start" in v:
+        start = ck.string(v["start"], "vehicle.start", ("airborne", "floor"))
+        if start == "floor" and not positions[0][2] > 0.0:
+            ck.fail(v["start"], "vehicle.start", _show(v["start"]),
+                    f"the first waypoint is on or below the floor (z = {positions[0][2]:g} m)",
+                    "lift waypoints.positions_m[0] to z > 0 (e.g. 0.5 m) so the take-off has a target")
+    return VehicleSettings(mass_kg=mass, start=start)  # type: ignore[arg-type]
