@@ -18,10 +18,10 @@ limits:
   g_m_s2: 9.81                  # gravity (the project's G)
 spline:
   degree: 5                     # project choice (the paper does not list the B-spline settings)
-  control_points: 14            # project choice
+  control_points: 20            # project choice: enough freedom that (31) is active (cost ratio in docs/planner.md)
   constraint_mode: certified    # section 3.3: constraints guaranteed continuously (Stoican et al. 2017)
   samples: 100                  # used only by constraint_mode: sampled
-  refine: 2                     # certified mode: each knot interval split in 2
+  refine: 4                     # certified mode: each knot interval split in 4 (certified cost within 0.1 % of sampled)
 tracker:
   rate_hz: 100                  # project choice: tracker rate
   eps_c_deg: 8                  # section 5.2: eps_c >= 7.79 deg from eq. (52), "we take eps_c = 8 deg"
