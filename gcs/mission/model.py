@@ -31,10 +31,10 @@ class SplineSettings:
     """B-spline parametrization of the flat output (section 3.1) and how (31) is enforced."""
 
     degree: int = 5  # polynomial degree (the paper's order d is degree + 1)
-    n_control_points: int = 14
+    n_control_points: int = 20
     constraint_mode: ConstraintMode = "certified"
     n_samples: int = 100  # sample times for the 'sampled' mode
-    refine: int = 2  # knot refinement: each knot interval split into this many (certified mode)
+    refine: int = 4  # knot refinement: each knot interval split into this many (certified mode)
 
 
 @dataclass(frozen=True)
