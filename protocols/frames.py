@@ -68,8 +68,12 @@ def quat_wxyz_to_euler_zyx(q_wxyz: Quat) -> Vec3:
     if not n > 0.0 or not math.isfinite(n):
         raise ValueError(f"quaternion {q_wxyz!r} is not a finite non-zero quaternion")
     w, x, y, z = w / n, x / n, y / n, z / n
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     s = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
+    if abs(s) >= 1.0 - 1e-12:
+        # Gimbal lock (pitch = +-90 deg): only yaw -+ roll is defined and both atan2 below would read
+        # (0, 0); put it all in yaw so the angles still give this rotation.
+        return (0.0, math.copysign(0.5 * math.pi, s), wrap_pi(-math.copysign(2.0, s) * math.atan2(x, w)))
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = math.asin(s)
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return (roll, pitch, yaw)

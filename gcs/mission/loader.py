@@ -444,7 +444,7 @@ def _spline(ck: _Checker, node: Node) -> SplineSettings:
     degree = ck.integer(s["degree"], "spline.degree", 3, 9) if "degree" in s else d.degree
     if "control_points" in s:
         n_cp = ck.integer(s["control_points"], "spline.control_points", degree + 1, 200)
-    else:  # the default (14) covers every allowed degree (at most 9, so at most 10 points needed)
+    else:  # the default covers every allowed degree (at most 9, so at most 10 points needed)
         n_cp = d.n_control_points
     mode = d.constraint_mode
     if "constraint_mode" in s:

@@ -20,10 +20,10 @@ StartMode = Literal["airborne", "floor"]
 class Boundary:
     """Boundary conditions (25)-(26) besides the end positions (those are the first/last waypoints)."""
 
-    v0_W: Vec3 = (0.0, 0.0, 0.0)  # m/s  # noqa: N815
-    a0_W: Vec3 = (0.0, 0.0, 0.0)  # m/s^2  # noqa: N815
-    vf_W: Vec3 = (0.0, 0.0, 0.0)  # m/s  # noqa: N815
-    af_W: Vec3 = (0.0, 0.0, 0.0)  # m/s^2  # noqa: N815
+    v0_W: Vec3 = (0.0, 0.0, 0.0)  # m/s
+    a0_W: Vec3 = (0.0, 0.0, 0.0)  # m/s^2
+    vf_W: Vec3 = (0.0, 0.0, 0.0)  # m/s
+    af_W: Vec3 = (0.0, 0.0, 0.0)  # m/s^2
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class Mission:
     """A whole mission: trajectory constraints (Table 1), tracker settings (Table 2), flight settings."""
 
     name: str
-    waypoints_W: tuple[Vec3, ...]  # m, world z-up  # noqa: N815
+    waypoints_W: tuple[Vec3, ...]  # m, world z-up
     waypoint_times_s: tuple[float, ...]  # s, strictly increasing, first one is t0
     eps_d: float  # rad, desired angle limit of the reference, eq. (29)
     delta_g_m_s2: float  # m/s^2, thrust band of eq. (30): g - delta_g <= T <= g + delta_g
