@@ -1,0 +1,165 @@
+"""``firmware-sim``: run one emulated Crazyflie as a MAVLink vehicle on loopback UDP.
+
+After binding it prints exactly one line ``READY udp 127.0.0.1:<port>`` to stdout. SIGTERM / SIGINT
+exit cleanly with code 0; SIGUSR1 toggles "mute telemetry" (nothing is sent while muted).
+User errors print one line ``error: ...`` to stderr and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from firmware_sim.clock import WallClock
+from firmware_sim.link import LinkError, UdpLink, parse_link_url
+from firmware_sim.mavlink_endpoint import Endpoint, StreamRates
+from firmware_sim.params import SimConfig
+from firmware_sim.truth_log import TruthLog
+from firmware_sim.vehicle import Vehicle
+
+DEFAULT_LISTEN = "udpin:127.0.0.1:14560"
+
+
+class UsageError(Exception):
+    """Bad command line; the message names the option and the fix."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Everything ``main`` needs, parsed and checked."""
+
+    link: str
+    seed: int
+    mode: str
+    speed: float
+    step_ms: int
+    config: SimConfig
+    rates: StreamRates
+    truth_log: str | None
+
+
+def _position(text: str) -> tuple[float, float, float]:
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"--start-position {text!r} must be X,Y,Z in metres, e.g. 0,0,1") from None
+    if len(vals) != 3:
+        raise UsageError(f"--start-position {text!r} must be three numbers X,Y,Z, e.g. 0,0,1")
+    return vals  # type: ignore[return-value]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line."""
+    p = _Parser(prog="firmware-sim", description="Software-in-the-loop Crazyflie 2.x speaking MAVLink 2.")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--listen", default=None, help=f"udpin:HOST:PORT (default {DEFAULT_LISTEN}; port 0 = free port)")
+    g.add_argument("--connect", default=None, help="udpout:HOST:PORT: send first to a ground station listening there")
+    p.add_argument("--port", type=int, default=None, help="shorthand: listen on 127.0.0.1:PORT (0 = free port)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random generator (default 0)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (realtime mode only)")
+    p.add_argument("--step-ms", type=int, default=10, help="simulated ms per SET_ATTITUDE_TARGET in lockstep")
+    p.add_argument("--sensing", choices=("loco", "perfect"), default="loco")
+    p.add_argument("--noise", choices=("on", "off"), default=None, help="alias: off = --sensing perfect")
+    p.add_argument("--start", choices=("floor", "airborne"), default="floor")
+    p.add_argument("--start-position", default="0,0,1", help="X,Y,Z world z-up metres (z ignored on the floor)")
+    p.add_argument("--truth-log", default=None, help="write ground truth CSV to this path as the flight goes")
+    p.add_argument("--attitude-hz", type=float, default=100.0, help="realtime ATTITUDE(+_QUATERNION) rate")
+    p.add_argument("--position-hz", type=float, default=100.0, help="realtime LOCAL_POSITION_NED rate")
+    p.add_argument("--sys-status-hz", type=float, default=2.0, help="SYS_STATUS rate")
+    return p
+
+
+def parse_args(argv: list[str] | None) -> RunOptions:
+    """Parse and validate; raises UsageError."""
+    a = build_parser().parse_args(argv)
+    if a.connect is not None:
+        link = a.connect
+        if not link.startswith("udpout:"):
+            raise UsageError(f"--connect {link!r} must be udpout:HOST:PORT")
+        if a.port is not None:
+            raise UsageError("--port only applies to --listen; drop one of them")
+    else:
+        link = a.listen or DEFAULT_LISTEN
+        if not link.startswith("udpin:"):
+            raise UsageError(f"--listen {link!r} must be udpin:HOST:PORT")
+        if a.port is not None:
+            link = ":".join([*link.split(":")[:2], str(a.port)])
+    try:
+        parse_link_url(link)
+    except LinkError as e:
+        raise UsageError(str(e)) from None
+    if not (a.speed > 0 and a.speed < 1e6):
+        raise UsageError(f"--speed {a.speed!r} must be a positive factor, e.g. 1 or 5")
+    if a.mode == "lockstep" and a.speed != 1.0:
+        raise UsageError("--speed applies to --mode realtime only; lockstep runs as fast as setpoints arrive")
+    if not 1 <= a.step_ms <= 1000:
+        raise UsageError(f"--step-ms {a.step_ms} must be 1..1000 (default 10)")
+    for name in ("attitude_hz", "position_hz", "sys_status_hz"):
+        val = getattr(a, name)
+        if not 0 <= val <= 1000:
+            raise UsageError(f"--{name.replace('_', '-')} {val} must be 0..1000 Hz")
+    sensing = "perfect" if a.noise == "off" else a.sensing
+    try:
+        config = SimConfig(sensing=sensing, start=a.start, start_position_m=_position(a.start_position))
+    except ValueError as e:
+        raise UsageError(f"{e}; fix --start / --start-position") from None
+    rates = StreamRates(a.attitude_hz, a.attitude_hz, a.position_hz, a.sys_status_hz, 1.0)
+    return RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log)
+
+
+def run(opts: RunOptions) -> int:
+    """Build the vehicle and serve until a signal."""
+    link = UdpLink(parse_link_url(opts.link))
+    truth = None
+    try:
+        truth = TruthLog(opts.truth_log) if opts.truth_log else None
+    except OSError as e:
+        link.close()
+        raise UsageError(f"cannot write --truth-log {opts.truth_log!r}: {e.strerror}") from None
+    vehicle = Vehicle(opts.config, np.random.default_rng(opts.seed))
+    ep = Endpoint(vehicle, link, WallClock(opts.speed), opts.mode, opts.step_ms, opts.rates, truth)
+
+    def _stop(_signum: int, _frame: object) -> None:
+        ep.stop = True
+
+    def _mute(_signum: int, _frame: object) -> None:
+        ep.muted = not ep.muted
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGUSR1, _mute)
+    host, port = link.local_address
+    sys.stdout.write(f"READY udp {host}:{port}\n")
+    sys.stdout.flush()
+    try:
+        ep.run()
+    finally:
+        if truth is not None:
+            truth.close()
+        link.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point."""
+    try:
+        return run(parse_args(argv))
+    except (UsageError, LinkError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,88 @@
+"""Loco Positioning System in two-way ranging (TWR) mode: the tag's view.
+
+The tag polls the anchors round-robin, one exchange every ``range_period_s``. Each range is the true
+distance plus Gaussian noise; with probability ``outlier_prob`` it is an outlier with a uniform positive
+bias (multipath / non-line-of-sight). Like FW lpsTwrTag.c, each anchor keeps its last 32 ranges and a
+new range more than 4 standard deviations from their mean is rejected before it reaches the EKF.
+
+Random numbers come from the injected numpy Generator, drawn in fixed-size blocks so a seed gives the
+same sequence whatever the stepping pattern.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import NamedTuple
+
+import numpy as np
+
+from firmware_sim.params import LocoParams
+
+_BLOCK = 1024
+
+
+class Range(NamedTuple):
+    """One accepted TWR range."""
+
+    anchor_index: int
+    anchor_W: tuple[float, float, float]  # m, world z-up
+    distance_m: float  # m, measured
+
+
+class LocoTag:
+    """Round-robin TWR ranging with noise, outliers and the 4-sigma gate."""
+
+    def __init__(self, params: LocoParams, rng: np.random.Generator) -> None:
+        if len(params.anchors) < 1:
+            raise ValueError("Loco needs at least one anchor")
+        self.params = params
+        self.rng = rng
+        self.anchors = tuple(tuple(float(c) for c in a) for a in params.anchors)
+        self.next_anchor = 0
+        self.history: list[deque] = [deque(maxlen=params.gate_history) for _ in self.anchors]
+        self.measured = 0  # ranges measured
+        self.outliers_injected = 0  # ranges that got an outlier bias
+        self.rejected = 0  # ranges the gate rejected
+        self._i = _BLOCK
+        self._noise = self._u = self._bias = None
+
+    def set_noise(self, range_noise_std_m: float, outlier_prob: float) -> None:
+        """Change the noise levels (MAVLink PARAM_SET)."""
+        from dataclasses import replace
+
+        self.params = replace(self.params, range_noise_std_m=range_noise_std_m, outlier_prob=outlier_prob)
+
+    def _refill(self) -> None:
+        p = self.params
+        self._noise = self.rng.standard_normal(_BLOCK).tolist()
+        self._u = self.rng.random(_BLOCK).tolist()
+        self._bias = self.rng.uniform(p.outlier_min_m, p.outlier_max_m, _BLOCK).tolist()
+        self._i = 0
+
+    def measure(self, px: float, py: float, pz: float) -> Range | None:
+        """One exchange with the next anchor from true position (px, py, pz); None if gated."""
+        if self._i >= _BLOCK:
+            self._refill()
+        i = self._i
+        self._i = i + 1
+        k = self.next_anchor
+        self.next_anchor = (k + 1) % len(self.anchors)
+        ax, ay, az = self.anchors[k]
+        p = self.params
+        d = math.sqrt((px - ax) ** 2 + (py - ay) ** 2 + (pz - az) ** 2) + p.range_noise_std_m * self._noise[i]
+        if self._u[i] < p.outlier_prob:
+            d += self._bias[i]
+            self.outliers_injected += 1
+        self.measured += 1
+        hist = self.history[k]
+        accept = True
+        if len(hist) == hist.maxlen:
+            n = len(hist)
+            mean = sum(hist) / n
+            var = sum((h - mean) ** 2 for h in hist) / n
+            if abs(d - mean) > p.gate_sigmas * math.sqrt(var):
+                accept = False
+                self.rejected += 1
+        hist.append(d)
+        return Range(k, self.anchors[k], d) if accept else None

@@ -1,0 +1,347 @@
+"""The vehicle's MAVLink 2 endpoint (common dialect): telemetry out, setpoints/commands/params in.
+
+Time modes:
+- ``lockstep``: simulated time advances only when a SET_ATTITUDE_TARGET arrives: the setpoint is
+  applied, the vehicle steps exactly ``step_ms`` (default 10 ms = 10 ticks), then ATTITUDE,
+  ATTITUDE_QUATERNION and LOCAL_POSITION_NED go out stamped with the new time_boot_ms, plus
+  SYS_STATUS / HEARTBEAT if they fell due in simulated time. While idle, HEARTBEAT goes at 1 Hz of
+  wall time so a ground station can connect.
+- ``realtime``: the vehicle follows the (speed-scaled) wall clock; streams go at their rates in
+  simulated time; a setpoint is applied at the moment it is received.
+
+Every datagram is parsed on its own. Bad frames (CRC, truncated, unknown message id) are counted in
+``counters.rx_bad``; well-formed frames for another system, or setpoints that fail to decode, are
+counted and dropped. Nothing a peer sends can raise out of ``handle_datagram``.
+"""
+
+from __future__ import annotations
+
+import select
+from dataclasses import dataclass
+
+from firmware_sim.clock import Clock
+from firmware_sim.commander import WatchdogStage
+from firmware_sim.link import UdpLink
+from firmware_sim.param_table import ParamTable
+from firmware_sim.params import MAIN_LOOP_HZ
+from firmware_sim.truth_log import TruthLog
+from firmware_sim.vehicle import Vehicle
+from protocols.mavlink_dialect import mavlink, new_codec, reset_parser
+from protocols.setpoint import decode_attitude_target
+from protocols.vehicle_telemetry import attitude_fields, attitude_quaternion_fields, local_position_ned_fields
+
+_SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+)
+
+
+@dataclass(frozen=True)
+class StreamRates:
+    """Telemetry rates [Hz of simulated time]; 0 turns a stream off (lockstep always sends the 3 per step)."""
+
+    attitude_hz: float = 100.0
+    attitude_quaternion_hz: float = 100.0
+    local_position_ned_hz: float = 100.0
+    sys_status_hz: float = 2.0
+    heartbeat_hz: float = 1.0
+    truth_log_hz: float = 100.0  # rows per second of simulated time in real-time mode
+
+
+@dataclass
+class Counters:
+    """What came in and what happened to it."""
+
+    rx_datagrams: int = 0
+    rx_messages: int = 0  # well-formed frames
+    rx_bad: int = 0  # malformed, truncated, bad CRC, unknown id
+    rx_foreign: int = 0  # well-formed but addressed to another system
+    rx_ignored: int = 0  # well-formed message types the vehicle does not handle
+    rx_handler_errors: int = 0  # a well-formed frame whose content could not be used
+    setpoints: int = 0  # SET_ATTITUDE_TARGET applied
+    setpoints_rejected: int = 0  # SET_ATTITUDE_TARGET with non-finite / out-of-range fields
+    tx_messages: int = 0
+    lockstep_steps: int = 0
+
+
+class _Tx:
+    """File-like sink for the pymavlink encoder: writes go to the link unless muted."""
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.ep = endpoint
+
+    def write(self, buf: bytes) -> None:
+        ep = self.ep
+        if ep.muted:
+            return
+        ep.link.send(bytes(buf))
+        ep.counters.tx_messages += 1
+
+
+class Endpoint:
+    """MAVLink front of one vehicle."""
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        link: UdpLink,
+        clock: Clock,
+        mode: str = "lockstep",
+        step_ms: int = 10,
+        rates: StreamRates | None = None,
+        truth_log: TruthLog | None = None,
+        sysid: int = 1,
+        compid: int = 1,
+    ) -> None:
+        if mode not in ("lockstep", "realtime"):
+            raise ValueError(f"mode {mode!r} must be 'lockstep' or 'realtime'")
+        if not 1 <= step_ms <= 1000:
+            raise ValueError(f"step_ms {step_ms!r} must be 1..1000")
+        self.vehicle = vehicle
+        self.link = link
+        self.clock = clock
+        self.mode = mode
+        self.step_ticks = step_ms * MAIN_LOOP_HZ // 1000
+        self.rates = rates or StreamRates()
+        self.truth_log = truth_log
+        self.sysid, self.compid = sysid, compid
+        self.params = ParamTable(vehicle)
+        self.counters = Counters()
+        self.muted = False
+        self.stop = False
+        self.tx = new_codec(sysid, compid, _Tx(self))
+        self.rx = new_codec(sysid, compid)
+        self._last_hb_wall = -1e9
+        r = self.rates
+        self._streams = [
+            (self._send_attitude, r.attitude_hz),
+            (self._send_attitude_quaternion, r.attitude_quaternion_hz),
+            (self._send_local_position, r.local_position_ned_hz),
+            (self._send_sys_status, r.sys_status_hz),
+            (self._send_heartbeat, r.heartbeat_hz),
+            # lockstep writes one truth row per step instead
+            (self._write_truth, r.truth_log_hz if truth_log and mode == "realtime" else 0.0),
+        ]
+        self._period = [round(MAIN_LOOP_HZ / hz) if hz > 0 else 0 for _, hz in self._streams]
+        self._due = [vehicle.tick for _ in self._streams]
+
+    # ---- telemetry ------------------------------------------------------------------------------
+    def _send_heartbeat(self) -> None:
+        v = self.vehicle
+        stage = v.watchdog_stage()
+        armed = v.commander.armed and not v.commander.locked
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if armed:
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        if stage is WatchdogStage.LOCKED:
+            status = mavlink.MAV_STATE_EMERGENCY
+        elif stage is WatchdogStage.LEVEL_OUT:
+            status = mavlink.MAV_STATE_CRITICAL
+        elif v.control.thrust > 0:
+            status = mavlink.MAV_STATE_ACTIVE
+        else:
+            status = mavlink.MAV_STATE_STANDBY
+        self.tx.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, base, 0, status)
+        self._last_hb_wall = self.clock.wall_s()
+
+    def _send_sys_status(self) -> None:
+        c = self.counters
+        v = self.vehicle
+        self.tx.sys_status_send(
+            _SENSORS, _SENSORS, _SENSORS, 0, 3900, -1, -1, 0,
+            min(c.rx_bad, 65535), min(c.rx_foreign, 65535), min(c.setpoints_rejected, 65535),
+            min(v.commander.ignored, 65535), min(v.loco.rejected, 65535),
+        )
+
+    def _send_attitude(self) -> None:
+        e = self.vehicle.estimate
+        a = attitude_fields(e.q_wxyz_WB, e.omega_B)
+        self.tx.attitude_send(self.vehicle.time_boot_ms, *a)
+
+    def _send_attitude_quaternion(self) -> None:
+        e = self.vehicle.estimate
+        q = attitude_quaternion_fields(e.q_wxyz_WB)
+        a = attitude_fields(e.q_wxyz_WB, e.omega_B)
+        self.tx.attitude_quaternion_send(self.vehicle.time_boot_ms, *q, a.rollspeed, a.pitchspeed, a.yawspeed)
+
+    def _send_local_position(self) -> None:
+        e = self.vehicle.estimate
+        self.tx.local_position_ned_send(self.vehicle.time_boot_ms, *local_position_ned_fields(e.p_W, e.v_W))
+
+    def _write_truth(self) -> None:
+        if self.truth_log is not None:
+            self.truth_log.write(self.vehicle.truth)
+
+    def _send_due(self, skip_first: int = 0) -> None:
+        """Send every stream due at the vehicle's tick (streams before ``skip_first`` are not considered)."""
+        tick = self.vehicle.tick
+        for i in range(skip_first, len(self._streams)):
+            per = self._period[i]
+            if per and tick >= self._due[i]:
+                self._streams[i][0]()
+                due = self._due[i] + per
+                self._due[i] = due if due > tick else tick + per
+        if self.truth_log is not None and self.mode == "lockstep":
+            self.truth_log.write(self.vehicle.truth)
+
+    def _next_due_tick(self) -> int:
+        return min((d for d, p in zip(self._due, self._period, strict=True) if p), default=self.vehicle.tick + 10)
+
+    # ---- input ----------------------------------------------------------------------------------
+    def handle_datagram(self, data: bytes) -> None:
+        """Parse one datagram and act on every frame in it. Never raises."""
+        self.counters.rx_datagrams += 1
+        reset_parser(self.rx)
+        try:
+            msgs = self.rx.parse_buffer(data) or []
+        except Exception:  # pymavlink can raise on some malformed frames despite robust parsing
+            self.counters.rx_bad += 1
+            reset_parser(self.rx)
+            return
+        if len(self.rx.buf) - self.rx.buf_index > 0:  # trailing partial frame
+            self.counters.rx_bad += 1
+        for msg in msgs:
+            try:
+                self._dispatch(msg)
+            except Exception:
+                self.counters.rx_handler_errors += 1
+
+    def _for_us(self, msg: mavlink.MAVLink_message) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        if ts not in (0, self.sysid):
+            self.counters.rx_foreign += 1
+            return False
+        return True
+
+    def _dispatch(self, msg: mavlink.MAVLink_message) -> None:
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            self.counters.rx_bad += 1
+            return
+        self.counters.rx_messages += 1
+        if mtype == "SET_ATTITUDE_TARGET":
+            if self._for_us(msg):
+                self._on_setpoint(msg)
+        elif mtype == "HEARTBEAT":
+            return
+        elif mtype == "COMMAND_LONG":
+            if self._for_us(msg):
+                self._on_command(msg)
+        elif mtype == "TIMESYNC":
+            if msg.tc1 == 0:
+                self.tx.timesync_send(self.vehicle.tick * (1_000_000_000 // MAIN_LOOP_HZ), msg.ts1)
+        elif mtype == "PARAM_REQUEST_LIST":
+            if self._for_us(msg):
+                for i in range(len(self.params)):
+                    self._send_param(i)
+        elif mtype == "PARAM_REQUEST_READ":
+            if self._for_us(msg):
+                idx = msg.param_index if msg.param_index >= 0 else self.params.index(_param_name(msg.param_id))
+                if idx is not None and 0 <= idx < len(self.params):
+                    self._send_param(idx)
+        elif mtype == "PARAM_SET":
+            if self._for_us(msg):
+                name = _param_name(msg.param_id)
+                idx = self.params.index(name)
+                if idx is not None:
+                    self.params.set(name, float(msg.param_value))
+                    self._send_param(idx)
+        else:
+            self.counters.rx_ignored += 1
+
+    def _send_param(self, idx: int) -> None:
+        name = self.params.names[idx]
+        self.tx.param_value_send(
+            name.encode("ascii"), self.params.get(name), mavlink.MAV_PARAM_TYPE_REAL32, len(self.params), idx
+        )
+
+    def _on_setpoint(self, msg: mavlink.MAVLink_message) -> None:
+        try:
+            sp = decode_attitude_target(tuple(msg.q), msg.body_yaw_rate, msg.thrust)
+        except ValueError:
+            self.counters.setpoints_rejected += 1
+            return
+        v = self.vehicle
+        if self.mode == "realtime":
+            self.advance_realtime()
+        v.submit_setpoint(sp)
+        self.counters.setpoints += 1
+        if self.mode == "lockstep":
+            v.step(self.step_ticks)
+            self.counters.lockstep_steps += 1
+            self._send_attitude()
+            self._send_attitude_quaternion()
+            self._send_local_position()
+            self._send_due(skip_first=3)
+
+    def _on_command(self, msg: mavlink.MAVLink_message) -> None:
+        cmd = msg.command
+        result = mavlink.MAV_RESULT_ACCEPTED
+        reboot = False
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            self.vehicle.set_armed(msg.param1 >= 0.5)
+        elif cmd == mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
+            if round(msg.param1) == 1:
+                reboot = True
+            elif round(msg.param1) != 0:
+                result = mavlink.MAV_RESULT_UNSUPPORTED
+        else:
+            result = mavlink.MAV_RESULT_UNSUPPORTED
+        self.tx.command_ack_send(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        if reboot:
+            self.vehicle.reboot()
+
+    # ---- loops ----------------------------------------------------------------------------------
+    def advance_realtime(self) -> None:
+        """Step the vehicle up to the clock's simulated time, sending streams as they fall due."""
+        v = self.vehicle
+        target = int(self.clock.sim_s() * MAIN_LOOP_HZ)
+        while v.tick < target:
+            nxt = min(target, max(self._next_due_tick(), v.tick + 1))
+            v.step(nxt - v.tick)
+            self._send_due()
+
+    def poll(self, timeout_s: float) -> int:
+        """Wait up to timeout_s for datagrams and handle all that are waiting; returns how many."""
+        try:
+            ready, _, _ = select.select([self.link.sock], [], [], max(0.0, timeout_s))
+        except InterruptedError:
+            return 0
+        n = 0
+        if ready:
+            while n < 10000:
+                got = self.link.recv()
+                if got is None:
+                    break
+                self.handle_datagram(got[0])
+                n += 1
+        return n
+
+    def run_once(self) -> None:
+        """One turn of the main loop in the configured mode."""
+        if self.mode == "lockstep":
+            if self.clock.wall_s() - self._last_hb_wall >= 1.0:
+                self._send_heartbeat()
+            self.poll(0.05)
+            return
+        self.advance_realtime()
+        wait = (self._next_due_tick() / MAIN_LOOP_HZ - self.clock.sim_s()) / self.clock.speed
+        self.poll(min(0.01, max(0.0, wait)))
+
+    def run(self) -> None:
+        """Serve until ``stop`` is set (by a signal handler)."""
+        if self.mode == "lockstep":
+            self._send_heartbeat()
+        while not self.stop:
+            self.run_once()
+            if self.truth_log is not None and self.counters.rx_datagrams % 512 == 0:
+                self.truth_log.flush()
+
+
+def _param_name(raw: object) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).split("\x00", 1)[0]

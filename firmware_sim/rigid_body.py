@@ -1,0 +1,159 @@
+"""Rigid body in 6 DOF: world z-up position/velocity, body-to-world quaternion, body FLU rates.
+
+Integrated at the 1 kHz tick, semi-implicit: body rates first (Euler's equation with the
+gyroscopic term), then the attitude by the exact rotation of omega * dt, then the velocity from the
+thrust along the new body z, then the position with the new velocity. Plain floats (hot path).
+
+Ground contact: the floor is z = 0. A vehicle on the floor whose thrust cannot lift it stays there
+(velocity and rates zero, attitude levelled to its yaw); a vehicle that falls through z = 0 is
+stopped there the same way (a landing or a crash, with no bounce).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+
+class Truth(NamedTuple):
+    """Ground truth, for evaluation only (never used by control)."""
+
+    t_s: float  # s: simulated time since boot
+    p_W: tuple[float, float, float]  # m, world z-up
+    v_W: tuple[float, float, float]  # m/s, world z-up
+    q_wxyz_WB: tuple[float, float, float, float]  # body FLU -> world z-up
+    omega_B: tuple[float, float, float]  # rad/s, body FLU
+    on_ground: bool
+
+
+class RigidBody:
+    """Mutable state of the body; ``step`` advances it by dt."""
+
+    __slots__ = (
+        "acc_B",
+        "drag",
+        "g",
+        "ixx",
+        "iyy",
+        "izz",
+        "mass",
+        "on_ground",
+        "px",
+        "py",
+        "pz",
+        "qw",
+        "qx",
+        "qy",
+        "qz",
+        "vx",
+        "vy",
+        "vz",
+        "wx",
+        "wy",
+        "wz",
+    )
+
+    def __init__(
+        self, mass: float, ixx: float, iyy: float, izz: float, g: float, drag: float = 0.0
+    ) -> None:
+        self.mass, self.ixx, self.iyy, self.izz, self.g, self.drag = mass, ixx, iyy, izz, g, drag
+        self.px = self.py = self.pz = 0.0
+        self.vx = self.vy = self.vz = 0.0
+        self.qw, self.qx, self.qy, self.qz = 1.0, 0.0, 0.0, 0.0
+        self.wx = self.wy = self.wz = 0.0
+        self.on_ground = True
+        self.acc_B = (0.0, 0.0, g)  # m/s^2: specific force in body FLU (what an accelerometer reads)
+
+    def place(self, p_W: tuple[float, float, float], yaw_rad: float = 0.0) -> None:
+        """Put the body at rest at p_W, level, with the given yaw (z <= 0 means on the floor)."""
+        self.px, self.py, self.pz = float(p_W[0]), float(p_W[1]), max(0.0, float(p_W[2]))
+        self.vx = self.vy = self.vz = 0.0
+        self.wx = self.wy = self.wz = 0.0
+        self.qw, self.qx, self.qy, self.qz = math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad)
+        self.on_ground = self.pz <= 0.0
+        self.acc_B = (0.0, 0.0, self.g)
+
+    def _rest_on_floor(self) -> None:
+        self.pz = 0.0
+        self.vx = self.vy = self.vz = 0.0
+        self.wx = self.wy = self.wz = 0.0
+        n = math.hypot(self.qw, self.qz)  # keep only the yaw part of the attitude
+        if n > 1e-9:
+            self.qw, self.qx, self.qy, self.qz = self.qw / n, 0.0, 0.0, self.qz / n
+        else:
+            self.qw, self.qx, self.qy, self.qz = 1.0, 0.0, 0.0, 0.0
+        self.on_ground = True
+        self.acc_B = (0.0, 0.0, self.g)
+
+    def step(self, thrust_n: float, tx: float, ty: float, tz: float, dt: float) -> None:
+        """Advance by dt [s] under body thrust [N] along +z_B and body torques [N m]."""
+        qw, qx, qy, qz = self.qw, self.qx, self.qy, self.qz
+        # Thrust direction (body z in world), from the current attitude.
+        bzx = 2.0 * (qx * qz + qw * qy)
+        bzy = 2.0 * (qy * qz - qw * qx)
+        bzz = 1.0 - 2.0 * (qx * qx + qy * qy)
+        a_thr = thrust_n / self.mass
+        if self.on_ground and a_thr * bzz <= self.g:
+            self._rest_on_floor()
+            return
+        self.on_ground = False
+        # Rates: I w' = tau - w x (I w).
+        wx, wy, wz = self.wx, self.wy, self.wz
+        ixx, iyy, izz = self.ixx, self.iyy, self.izz
+        wx += dt * (tx - (wy * izz * wz - wz * iyy * wy)) / ixx
+        wy += dt * (ty - (wz * ixx * wx - wx * izz * wz)) / iyy
+        wz += dt * (tz - (wx * iyy * wy - wy * ixx * wx)) / izz
+        self.wx, self.wy, self.wz = wx, wy, wz
+        # Attitude: q <- q * exp(w dt / 2).
+        wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if wn > 1e-12:
+            half = 0.5 * wn * dt
+            c = math.cos(half)
+            s = math.sin(half) / wn
+            rx, ry, rz = wx * s, wy * s, wz * s
+            qw, qx, qy, qz = (
+                qw * c - qx * rx - qy * ry - qz * rz,
+                qw * rx + qx * c + qy * rz - qz * ry,
+                qw * ry - qx * rz + qy * c + qz * rx,
+                qw * rz + qx * ry - qy * rx + qz * c,
+            )
+            n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qw, qx, qy, qz = qw * n, qx * n, qy * n, qz * n
+            self.qw, self.qx, self.qy, self.qz = qw, qx, qy, qz
+            bzx = 2.0 * (qx * qz + qw * qy)
+            bzy = 2.0 * (qy * qz - qw * qx)
+            bzz = 1.0 - 2.0 * (qx * qx + qy * qy)
+        # Translation.
+        k = self.drag / self.mass
+        ax = a_thr * bzx - k * self.vx
+        ay = a_thr * bzy - k * self.vy
+        az = a_thr * bzz - k * self.vz - self.g
+        self.vx += ax * dt
+        self.vy += ay * dt
+        self.vz += az * dt
+        self.px += self.vx * dt
+        self.py += self.vy * dt
+        self.pz += self.vz * dt
+        if k:
+            # Specific force in body axes: thrust plus drag rotated into the body (drag is small).
+            dxw, dyw, dzw = -k * self.vx, -k * self.vy, -k * self.vz
+            self.acc_B = (
+                (1 - 2 * (qy * qy + qz * qz)) * dxw + 2 * (qx * qy + qw * qz) * dyw + 2 * (qx * qz - qw * qy) * dzw,
+                2 * (qx * qy - qw * qz) * dxw + (1 - 2 * (qx * qx + qz * qz)) * dyw + 2 * (qy * qz + qw * qx) * dzw,
+                a_thr + 2 * (qx * qz + qw * qy) * dxw + 2 * (qy * qz - qw * qx) * dyw + bzz * dzw,
+            )
+        else:
+            self.acc_B = (0.0, 0.0, a_thr)
+        if self.pz < 0.0:
+            self._rest_on_floor()
+
+    def truth(self, t_s: float) -> Truth:
+        """Snapshot of the state."""
+        return Truth(
+            t_s,
+            (self.px, self.py, self.pz),
+            (self.vx, self.vy, self.vz),
+            (self.qw, self.qx, self.qy, self.qz),
+            (self.wx, self.wy, self.wz),
+            self.on_ground,
+        )

@@ -1,0 +1,44 @@
+"""Ground truth as a CSV file, written as the flight goes (for out-of-process evaluation).
+
+Columns (world z-up, body FLU, the paper's Euler angles: roll phi, pitch theta positive nose down,
+yaw psi positive counter-clockwise):
+
+    t_s, x_m, y_m, z_m, vx_m_s, vy_m_s, vz_m_s, qw, qx, qy, qz, roll_rad, pitch_rad, yaw_rad
+
+Read it with ``numpy.loadtxt(path, delimiter=",", skiprows=1)``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TextIO
+
+from firmware_sim.rigid_body import Truth
+from protocols.frames import quat_wxyz_to_euler_zyx
+
+HEADER = "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,qw,qx,qy,qz,roll_rad,pitch_rad,yaw_rad"
+
+
+class TruthLog:
+    """Append-only CSV writer; call ``close`` at the end (flushes)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self._f: TextIO = open(path, "w", encoding="ascii", buffering=1 << 16)  # noqa: SIM115
+        self._f.write(HEADER + "\n")
+        self.rows = 0
+
+    def write(self, tr: Truth) -> None:
+        """One row."""
+        r, p, y = quat_wxyz_to_euler_zyx(tr.q_wxyz_WB)
+        vals = (tr.t_s, *tr.p_W, *tr.v_W, *tr.q_wxyz_WB, r, p, y)
+        self._f.write(",".join(f"{v:.6g}" if i else f"{v:.3f}" for i, v in enumerate(vals)) + "\n")
+        self.rows += 1
+
+    def flush(self) -> None:
+        """Push buffered rows to the file."""
+        self._f.flush()
+
+    def close(self) -> None:
+        """Flush and close."""
+        if not self._f.closed:
+            self._f.close()

@@ -1,0 +1,246 @@
+"""One emulated Crazyflie: the 1 kHz loop tying commander, PID, mixer, motors, body and sensing.
+
+Each tick (1 ms of simulated time), in the firmware's order:
+1. sensors: the gyro (body rates through the 80 Hz 2-pole low-pass); Loco ranging every 5 ms;
+   the EKF predicts at 100 Hz and fuses every accepted range;
+2. every 2nd tick (500 Hz): the commander's active setpoint -> PID cascade -> power distribution;
+3. supervisor at 25 Hz (watchdog lock);
+4. physics: motor lag, rigid body.
+
+``Vehicle.truth`` is the ground truth (evaluation only); ``Vehicle.estimate`` is what the vehicle
+believes and reports. Control only ever reads the estimate and the gyro. No wall clock here: time is
+the tick count.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import NamedTuple
+
+import numpy as np
+
+from firmware_sim.commander import Commander, WatchdogStage
+from firmware_sim.estimator import PositionEkf
+from firmware_sim.filters import Lpf2p
+from firmware_sim.loco import LocoTag
+from firmware_sim.mixer import mix
+from firmware_sim.motors import Motors
+from firmware_sim.params import (
+    ESTIMATOR_PREDICT_EVERY_TICKS,
+    MAIN_LOOP_HZ,
+    PID_DT_S,
+    PID_EVERY_TICKS,
+    SUPERVISOR_EVERY_TICKS,
+    TICK_S,
+    PidGains,
+    SimConfig,
+)
+from firmware_sim.pid import ZERO_OUTPUT, ControllerState, ControlOutput, controller_reset, controller_step
+from firmware_sim.rigid_body import RigidBody, Truth
+from protocols.setpoint import FirmwareSetpoint
+from protocols.thrust import ThrustCurve
+
+_RAD2DEG = 180.0 / math.pi
+
+
+class Estimate(NamedTuple):
+    """What the vehicle believes (and reports over MAVLink)."""
+
+    t_s: float  # s since boot
+    p_W: tuple[float, float, float]  # m, world z-up
+    v_W: tuple[float, float, float]  # m/s, world z-up
+    q_wxyz_WB: tuple[float, float, float, float]  # body FLU -> world z-up
+    omega_B: tuple[float, float, float]  # rad/s, body FLU (filtered gyro)
+
+
+def quat_to_firmware_euler_deg(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
+    """(roll, legacy pitch, yaw) [deg] of a body FLU -> world z-up quaternion (legacy pitch = -theta)."""
+    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    s = 2.0 * (qw * qy - qz * qx)
+    s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
+    pitch = math.asin(s)
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return roll * _RAD2DEG, -pitch * _RAD2DEG, yaw * _RAD2DEG
+
+
+class Vehicle:
+    """The emulated vehicle. Inject the config and a seeded numpy Generator."""
+
+    def __init__(self, config: SimConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.rng = rng
+        vp = config.vehicle
+        self.curve = ThrustCurve(vp.mass_kg)
+        self.gains: PidGains = config.gains
+        self.body = RigidBody(
+            vp.mass_kg, vp.ixx_kg_m2, vp.iyy_kg_m2, vp.izz_kg_m2, vp.gravity_m_s2, vp.linear_drag_n_s_m
+        )
+        self.motors = Motors(vp.motor_tau_s, TICK_S)
+        self.gyro_f = [Lpf2p(MAIN_LOOP_HZ, vp.gyro_lpf_hz) for _ in range(3)]
+        self.tick = 0
+        self.perfect = config.sensing == "perfect"
+        self.loco = LocoTag(config.loco, rng)
+        self._range_every = max(1, round(config.loco.range_period_s * MAIN_LOOP_HZ))
+        self.boots = 0
+        self._accbuf: list[float] = []
+        self.motor_commands = (0, 0, 0, 0)
+        self.control = ZERO_OUTPUT
+        p0 = config.start_position_m
+        self.body.place((p0[0], p0[1], p0[2] if config.start == "airborne" else 0.0))
+        self.held = config.start == "airborne"  # pinned in hover until the first non-zero thrust
+        if self.held:
+            self.motors.set_forces(vp.mass_kg * vp.gravity_m_s2 / 4.0)
+        self._boot()
+
+    # ---- boot / reboot -------------------------------------------------------------------------
+    def _boot(self) -> None:
+        self.boots += 1
+        self.commander = Commander(self.config.commander)
+        b = self.body
+        cfg = self.config
+        self.ekf = PositionEkf(cfg.estimator, (b.px, b.py, b.pz), cfg.loco.ekf_range_std_m, cfg.vehicle.gravity_m_s2)
+        self._acc_sum = [0.0, 0.0, 0.0]
+        for f, w in zip(self.gyro_f, (b.wx, b.wy, b.wz), strict=True):
+            f.reset(w * _RAD2DEG)
+        self.gyro_deg_s = (b.wx * _RAD2DEG, b.wy * _RAD2DEG, b.wz * _RAD2DEG)
+        self.ctrl_state: ControllerState = controller_reset(*self._attitude_deg(), self.gyro_deg_s)
+
+    def reboot(self) -> None:
+        """MAVLink reboot: a fresh firmware boot (thrust lock, watchdog, estimator, PIDs); physics goes on."""
+        if not self.held:
+            self.motors.set_commands(0, 0, 0, 0)
+        self._boot()
+
+    # ---- inputs --------------------------------------------------------------------------------
+    def submit_setpoint(self, sp: FirmwareSetpoint) -> None:
+        """An attitude setpoint arrives now (the commander applies its rules)."""
+        self.commander.receive(sp, self.t_s)
+
+    def set_armed(self, armed: bool) -> None:
+        """MAVLink arm / disarm."""
+        self.commander.armed = armed
+
+    def set_gains(self, gains: PidGains) -> None:
+        """New PID gains (PARAM_SET)."""
+        self.gains = gains
+
+    def set_loco_noise(self, range_noise_std_m: float, outlier_prob: float) -> None:
+        """New Loco noise levels (PARAM_SET)."""
+        self.loco.set_noise(range_noise_std_m, outlier_prob)
+        self.config = replace(self.config, loco=self.loco.params)
+
+    # ---- outputs -------------------------------------------------------------------------------
+    @property
+    def t_s(self) -> float:
+        """Simulated time since the process started [s]."""
+        return self.tick * TICK_S
+
+    @property
+    def time_boot_ms(self) -> int:
+        """Simulated time in ms (MAVLink time_boot_ms)."""
+        return self.tick * 1000 // MAIN_LOOP_HZ
+
+    @property
+    def truth(self) -> Truth:
+        """Ground truth (evaluation only)."""
+        return self.body.truth(self.t_s)
+
+    @property
+    def estimate(self) -> Estimate:
+        """The vehicle's own estimate: the EKF (Loco) or the truth (perfect sensing)."""
+        b = self.body
+        q = (b.qw, b.qx, b.qy, b.qz)
+        om = (self.gyro_deg_s[0] / _RAD2DEG, self.gyro_deg_s[1] / _RAD2DEG, self.gyro_deg_s[2] / _RAD2DEG)
+        if self.perfect:
+            return Estimate(self.t_s, (b.px, b.py, b.pz), (b.vx, b.vy, b.vz), q, om)
+        return Estimate(self.t_s, self.ekf.position(), self.ekf.velocity(), q, om)
+
+    def watchdog_stage(self) -> WatchdogStage:
+        """Watchdog stage now."""
+        return self.commander.stage(self.t_s)
+
+    def _attitude_deg(self) -> tuple[float, float, float]:
+        b = self.body
+        return quat_to_firmware_euler_deg(b.qw, b.qx, b.qy, b.qz)
+
+    # ---- the 1 kHz loop ------------------------------------------------------------------------
+    def _loco_tick(self, tick: int) -> None:
+        b = self.body
+        ax, ay, az = b.acc_B
+        s = self._acc_sum
+        s[0] += ax
+        s[1] += ay
+        s[2] += az
+        if tick % ESTIMATOR_PREDICT_EVERY_TICKS == 0:
+            n = ESTIMATOR_PREDICT_EVERY_TICKS
+            std = self.config.estimator.accel_noise_std_m_s2 / math.sqrt(n)
+            nz = self._acc_noise()
+            fx, fy, fz = s[0] / n + std * nz[0], s[1] / n + std * nz[1], s[2] / n + std * nz[2]
+            s[0] = s[1] = s[2] = 0.0
+            qw, qx, qy, qz = b.qw, b.qx, b.qy, b.qz
+            acc_W = (
+                (1 - 2 * (qy * qy + qz * qz)) * fx + 2 * (qx * qy - qw * qz) * fy + 2 * (qx * qz + qw * qy) * fz,
+                2 * (qx * qy + qw * qz) * fx + (1 - 2 * (qx * qx + qz * qz)) * fy + 2 * (qy * qz - qw * qx) * fz,
+                2 * (qx * qz - qw * qy) * fx + 2 * (qy * qz + qw * qx) * fy + (1 - 2 * (qx * qx + qy * qy)) * fz,
+            )
+            self.ekf.predict(acc_W, n * TICK_S)
+        if tick % self._range_every == 0:
+            r = self.loco.measure(b.px, b.py, b.pz)
+            if r is not None:
+                self.ekf.update_range(r.anchor_W, r.distance_m)
+
+    def _acc_noise(self) -> tuple[float, float, float]:
+        buf = self._accbuf
+        if not buf:
+            buf.extend(self.rng.standard_normal(3 * 256).tolist())
+        return (buf.pop(), buf.pop(), buf.pop())
+
+    def step(self, n_ticks: int = 1) -> None:
+        """Advance the simulation by n_ticks ticks of 1 ms."""
+        body = self.body
+        motors = self.motors
+        gf0, gf1, gf2 = self.gyro_f
+        commander = self.commander
+        perfect = self.perfect
+        d = self.config.vehicle.arm_m / math.sqrt(2.0)
+        k = self.config.vehicle.torque_to_thrust_m
+        for _ in range(n_ticks):
+            tick = self.tick
+            t_s = tick * TICK_S
+            gyro = (gf0.apply(body.wx * _RAD2DEG), gf1.apply(body.wy * _RAD2DEG), gf2.apply(body.wz * _RAD2DEG))
+            self.gyro_deg_s = gyro
+            if not perfect:
+                self._loco_tick(tick)
+            if tick % PID_EVERY_TICKS == 0:
+                if commander is not self.commander:
+                    commander = self.commander
+                sp = commander.active(t_s)
+                att = quat_to_firmware_euler_deg(body.qw, body.qx, body.qy, body.qz)
+                self.ctrl_state, out = controller_step(
+                    self.ctrl_state, self.gains, sp.roll_deg, sp.pitch_deg, sp.yaw_rate_deg_s, sp.thrust16, att, gyro,
+                    PID_DT_S,
+                )
+                self.control = out
+                self._power(out)
+            if tick % SUPERVISOR_EVERY_TICKS == 0:
+                commander.supervisor_tick(t_s)
+            if self.held:
+                if self.control.thrust > 0:
+                    self.held = False
+                else:
+                    body.on_ground = False
+                    self.tick = tick + 1
+                    continue
+            motors.step()
+            f1, f2, f3, f4 = motors.f1, motors.f2, motors.f3, motors.f4
+            # body_wrench, inlined (hot path): arm d on the diagonals, yaw torque by the ratio k.
+            body.step(f1 + f2 + f3 + f4, d * (-f1 - f2 + f3 + f4), d * (-f1 + f2 + f3 - f4),
+                      k * (-f1 + f2 - f3 + f4), TICK_S)
+            self.tick = tick + 1
+
+    def _power(self, out: ControlOutput) -> None:
+        m = mix(out.thrust, out.roll, out.pitch, out.yaw)
+        if m != self.motor_commands:
+            self.motor_commands = m
+            self.motors.set_commands(*m)
