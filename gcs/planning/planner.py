@@ -94,12 +94,12 @@ class Planner:
         sol = prob.solve(equality_data(mission), lim)
         name, amount, where = sol.worst
         if not sol.success and amount > 1e-7:
-            where_txt = f"near t = {where:.2f} s" if prob.structure.mode == "sampled" else (
-                f"at {100 * where:.0f}% of the trajectory's acceleration hull"
-            )
+            times = mission.waypoint_times_s
+            seg = max(0, min(len(times) - 2, int(np.searchsorted(times, where, side="right")) - 1))
             raise InfeasiblePlanError(
-                f"{mission.source}: mission is infeasible: {_NAMES[name]} cannot be met "
-                f"(violated by {amount:.3g} m/s^2 {where_txt}, solver: {sol.status}); {_HINTS[name]}"
+                f"{mission.source}: mission is infeasible: {_NAMES[name]} cannot be met between waypoints "
+                f"{seg} and {seg + 1} (violated by {amount:.3g} m/s^2 near t = {where:.2f} s, solver: {sol.status}); "
+                f"{_HINTS[name]}"
             )
         plan = Plan(
             degree=mission.spline.degree,

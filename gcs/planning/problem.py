@@ -25,6 +25,7 @@ from gcs.planning.bspline import (
     clamped_uniform_knots,
     derivative_chain,
     gram_matrix,
+    greville,
     refine_knots,
     refinement_matrix,
 )
@@ -109,7 +110,7 @@ class LengthProblem:
         if s.mode == "certified":
             fine = refine_knots(k2, s.refine)
             self.C = refinement_matrix(k2, p2, fine) @ D2
-            self.constraint_params = np.linspace(0.0, 1.0, self.C.shape[0])  # index along the hull
+            self.constraint_params = greville(fine, p2)  # where each refined control point acts
         else:
             ts = np.linspace(t0, tf, s.n_samples)
             self.C = basis_matrix(k2, p2, ts) @ D2
