@@ -262,9 +262,7 @@ CASES = [
     ),
     (
         "positions-not-list",
-        replace_once(
-            P, "positions_m: [[0, 0, 0], [0.5, 2, 1], [1.5, 2, 1], [2, 0, 0]]", "positions_m: {a: 1}"
-        ),
+        replace_once(P, "positions_m: [[0, 0, 0], [0.5, 2, 1], [1.5, 2, 1], [2, 0, 0]]", "positions_m: {a: 1}"),
         "waypoints.positions_m",
         "positions_m",
         ["must be a list"],
@@ -557,9 +555,7 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize(
-    ("text", "key", "fragment", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
-)
+@pytest.mark.parametrize(("text", "key", "fragment", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
 def test_each_problem_names_line_key_and_value(text: str, key: str, fragment: str, words: list[str]) -> None:
     match = error_of(text)
     assert match["key"] == key, str(match.string)
@@ -572,8 +568,7 @@ def test_the_value_is_quoted_as_written() -> None:
     match = error_of(replace_once(P, "eps_d_deg: 5", "eps_d_deg: 95"))
     assert match["value"] == "95"
     assert match.string == (
-        f"{SRC}:15: limits.eps_d_deg = 95: out of range, must be in (0, 90) deg; "
-        "choose a value in (0, 90) deg"
+        f"{SRC}:15: limits.eps_d_deg = 95: out of range, must be in (0, 90) deg; choose a value in (0, 90) deg"
     )
 
 
@@ -620,9 +615,7 @@ def test_anchors_and_aliases_are_followed() -> None:
 
 def test_file_problems(tmp_path: Path) -> None:
     missing = tmp_path / "nope.yaml"
-    with pytest.raises(
-        MissionError, match=r"nope\.yaml: \(file\) = .*: no such mission file; check the path"
-    ):
+    with pytest.raises(MissionError, match=r"nope\.yaml: \(file\) = .*: no such mission file; check the path"):
         load_mission(missing)
     with pytest.raises(MissionError, match="is a directory"):
         load_mission(tmp_path)
@@ -631,9 +624,7 @@ def test_file_problems(tmp_path: Path) -> None:
     with pytest.raises(MissionError, match="is not UTF-8 text"):
         load_mission(latin1)
     bad = tmp_path / "bad.yaml"
-    bad.write_text(
-        replace_once(P, f"refine: {PAPER_DATA['spline']['refine']}", "refine: 0"), encoding="utf-8"
-    )
+    bad.write_text(replace_once(P, f"refine: {PAPER_DATA['spline']['refine']}", "refine: 0"), encoding="utf-8")
     with pytest.raises(MissionError) as info:
         load_mission(bad)
     assert str(info.value).startswith(f"{bad}:{line_of(P, 'refine: ')}: spline.refine = 0: ")
@@ -651,9 +642,7 @@ def check_only_mission_error(text: str) -> None:
     else:
         assert isinstance(mission, Mission)
         assert len(mission.waypoints_W) == len(mission.waypoint_times_s) >= 2
-        assert all(
-            b > a for a, b in zip(mission.waypoint_times_s, mission.waypoint_times_s[1:], strict=False)
-        )
+        assert all(b > a for a, b in zip(mission.waypoint_times_s, mission.waypoint_times_s[1:], strict=False))
         assert 0 < mission.eps_d < math.pi / 2
         assert mission.thrust_limit_m_s2 > mission.g + mission.delta_g_m_s2 > mission.g > mission.delta_g_m_s2
 
@@ -704,9 +693,7 @@ FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCh
 
 @FAST
 @given(st.sampled_from(ALL_PATHS), st.sampled_from(["delete", "set"]), values)
-def test_mutations_of_the_paper_file_raise_only_mission_error(
-    path: tuple, action: str, value: object
-) -> None:
+def test_mutations_of_the_paper_file_raise_only_mission_error(path: tuple, action: str, value: object) -> None:
     check_only_mission_error(yaml.safe_dump(mutated(path, action, value), sort_keys=False))
 
 
@@ -726,3 +713,56 @@ def test_random_text_edits_raise_only_mission_error(start: int, length: int, ins
 @given(st.text(alphabet=st.sampled_from(list("ab:-[]{},&*!#'\"\n .0123456789eE|>?%@`\t")), max_size=60))
 def test_yaml_ish_noise_raises_only_mission_error(text: str) -> None:
     check_only_mission_error(text)
+
+
+# -- the documentation matches the loader ---------------------------------------------------------
+def test_docs_schema_table_lists_exactly_the_loader_keys() -> None:
+    from gcs.mission import loader
+
+    sections = {
+        "waypoints": loader.WAYPOINT_KEYS,
+        "boundary": loader.BOUNDARY_KEYS,
+        "limits": loader.LIMIT_KEYS,
+        "spline": loader.SPLINE_KEYS,
+        "tracker": loader.TRACKER_KEYS,
+        "flight": loader.FLIGHT_KEYS,
+        "vehicle": loader.VEHICLE_KEYS,
+        "link": loader.LINK_KEYS,
+    }
+    expected = set(loader.TOP_KEYS)
+    expected |= {f"{s}.{k}" for s, keys in sections.items() for k in keys if k != "gains"}
+    expected |= {"tracker.gains.x", "tracker.gains.<axis>.k1", "tracker.gains.<axis>.k2"}
+    doc = (ROOT / "docs" / "mission-file.md").read_text(encoding="utf-8")
+    documented = set(re.findall(r"^\| (?:\*\*)?`([^`]+)`", doc, flags=re.MULTILINE))
+    assert documented == expected
+
+
+DOC_EDITS = [  # the one edit of paper.yaml behind each example in docs/mission-file.md, in order
+    ("eps_d_deg: 5", "eps_d: 5"),
+    ("eps_d_deg: 5", "eps_d_deg: 5\n  eps_d_deg: 6"),
+    ("  rate_hz: 100", "  # rate_hz: 100"),
+    ("hover_s: 5", "hover_s: '5'"),
+    ("eps_d_deg: 5", "eps_d_deg: .nan"),
+    ("[1.5, 2, 1]", "[1.5, 2]"),
+    ("[0, 5, 10, 15]", "[0, 5, 5, 15]"),
+    ("delta_g_over_g: 0.05", "delta_g_over_g: 0.05\n  delta_g_m_s2: 0.5"),
+    ("thrust_limit_m_s2: 20.18", "thrust_limit_m_s2: 10"),
+    ("eps_c_deg: 8", "eps_c_deg: 4"),
+    ("start: airborne", "start: floor"),
+    ("schema_version: 1", "schema_version: 2"),
+    ("name: paper-table-1", "name: [oops"),
+]
+
+
+def test_docs_error_examples_are_what_the_loader_says() -> None:
+    doc = (ROOT / "docs" / "mission-file.md").read_text(encoding="utf-8")
+    examples = [line for line in doc.splitlines() if line.startswith("missions/")]
+    produced = []
+    for old, new in DOC_EDITS:
+        with pytest.raises(MissionError) as info:
+            parse_mission(replace_once(PAPER_TEXT, old, new), "missions/paper.yaml")
+        produced.append(str(info.value))
+    with pytest.raises(MissionError) as info:
+        load_mission("missions/papr.yaml")
+    produced.append(str(info.value))
+    assert examples == produced
