@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from paper_design import PAPER_DESIGN
 from standin_plan import QuinticWaypointPlan
 
@@ -16,8 +18,10 @@ from gcs.control.design import Design
 from gcs.control.ideal_model import ClosedLoopResult, simulate_closed_loop
 from gcs.control.reference import FlightReference
 from gcs.control.tracker import FAULT_REFERENCE_OUTSIDE_DESIGN, Tracker
+from gcs.flatness import pitch_from_acc, roll_from_acc, z4_from_yaw
 from gcs.mission import load_mission
 from gcs.planning import plan_mission
+from gcs.types import RefSample, VehicleState
 from protocols.thrust import ThrustCurve
 
 MISSION = "missions/paper.yaml"
@@ -164,3 +168,28 @@ def test_standin_plan_with_table2_design():
         assert r.error_norm[-1] < 2e-3
     assert ideal.iae < 0.02
     assert ideal.iae < lag.iae < 0.15
+
+
+@settings(max_examples=3000, deadline=None)
+@given(
+    st.tuples(st.floats(-1e6, 1e6), st.floats(-1e6, 1e6), st.floats(-1e6, 1e6)),
+    st.tuples(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4), st.floats(-1e4, 1e4)),
+    st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
+    st.floats(-10.0, 10.0),
+)
+def test_planned_design_bounds_hold_at_equality(paper, e, ed, frac, psi):
+    """The planner's design (51) sits on (47) with equality: the raw (35) angles exceed eps_c by at
+    most rounding, and the command (clamped for exactly that) never does."""
+    res, tracker, _ = paper
+    d = res.design
+    a = tuple(f * U * (1.0 - 1e-9) for f, U in zip(frac, d.U, strict=True))
+    cmd = tracker.command(RefSample(e, ed, a), VehicleState(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 0.0, psi))
+    assert cmd.fault is None
+    assert abs(cmd.roll_r) <= d.eps_c
+    assert abs(cmd.pitch_r) <= d.eps_c
+    assert cmd.thrust_m_s2 <= d.thrust_limit_m_s2
+    assert cmd.u[2] > -d.g
+    k3 = cmd.u[2] + d.g
+    z4 = z4_from_yaw(psi)
+    assert abs(roll_from_acc(cmd.u[0], cmd.u[1], k3, z4)) <= d.eps_c + 1e-12
+    assert abs(pitch_from_acc(cmd.u[0], cmd.u[1], k3, z4)) <= d.eps_c + 1e-12
