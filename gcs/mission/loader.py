@@ -44,20 +44,32 @@ _SHOW_LIMIT = 60
 
 # Allowed keys per section, in documentation order: name -> required?
 TOP_KEYS = {
-    "schema_version": True, "name": True, "waypoints": True, "boundary": False, "limits": True,
-    "spline": False, "tracker": True, "flight": True, "vehicle": False, "link": False,
+    "schema_version": True,
+    "name": True,
+    "waypoints": True,
+    "boundary": False,
+    "limits": True,
+    "spline": False,
+    "tracker": True,
+    "flight": True,
+    "vehicle": False,
+    "link": False,
 }
 WAYPOINT_KEYS = {"positions_m": True, "times_s": True}
 BOUNDARY_KEYS = {
-    "initial_velocity_m_s": False, "initial_acceleration_m_s2": False,
-    "final_velocity_m_s": False, "final_acceleration_m_s2": False,
+    "initial_velocity_m_s": False,
+    "initial_acceleration_m_s2": False,
+    "final_velocity_m_s": False,
+    "final_acceleration_m_s2": False,
 }
 LIMIT_KEYS = {
-    "eps_d_deg": True, "delta_g_over_g": False, "delta_g_m_s2": False,
-    "thrust_limit_m_s2": True, "g_m_s2": False,
+    "eps_d_deg": True,
+    "delta_g_over_g": False,
+    "delta_g_m_s2": False,
+    "thrust_limit_m_s2": True,
+    "g_m_s2": False,
 }
-SPLINE_KEYS = {"degree": False, "control_points": False, "constraint_mode": False, "samples": False,
-               "refine": False}
+SPLINE_KEYS = {"degree": False, "control_points": False, "constraint_mode": False, "samples": False, "refine": False}
 TRACKER_KEYS = {"rate_hz": True, "eps_c_deg": False, "yaw_rate_deg_s": False, "gains": True}
 GAIN_AXES = {"x": True, "y": True, "z": True}
 GAIN_KEYS = {"k1": True, "k2": True}
@@ -117,8 +129,13 @@ def _kind(node: Node) -> str:
         return "a mapping"
     if isinstance(node, SequenceNode):
         return "a list"
-    return {_STR: "a string", _BOOL: "a boolean", _NULL: "null (an empty value)",
-            _INT: "an integer", _FLOAT: "a number"}.get(node.tag, f"a value tagged {node.tag}")
+    return {
+        _STR: "a string",
+        _BOOL: "a boolean",
+        _NULL: "null (an empty value)",
+        _INT: "an integer",
+        _FLOAT: "a number",
+    }.get(node.tag, f"a value tagged {node.tag}")
 
 
 class _Checker:
@@ -140,37 +157,67 @@ class _Checker:
         """Key -> (key node, value node), with duplicate keys rejected; keys not yet checked."""
         where = path or "the top level"
         if not isinstance(node, MappingNode):
-            self.fail(node, path, _show(node), f"must be a mapping, not {_kind(node)}",
-                      f"write {where} as `key: value` lines with keys {', '.join(keys)}")
+            self.fail(
+                node,
+                path,
+                _show(node),
+                f"must be a mapping, not {_kind(node)}",
+                f"write {where} as `key: value` lines with keys {', '.join(keys)}",
+            )
         found: dict[str, tuple[Node, Node]] = {}
         for key_node, value_node in node.value:
             if not isinstance(key_node, ScalarNode):
-                self.fail(key_node, _join(path, _show(key_node)), _show(value_node),
-                          "a key must be a plain name", f"use one of: {', '.join(keys)}")
+                self.fail(
+                    key_node,
+                    _join(path, _show(key_node)),
+                    _show(value_node),
+                    "a key must be a plain name",
+                    f"use one of: {', '.join(keys)}",
+                )
             name = key_node.value
+            if len(name) > _SHOW_LIMIT or not name.isprintable():
+                self.fail(
+                    key_node,
+                    _join(path, _show(key_node)),
+                    _show(value_node),
+                    "is not a valid key name",
+                    f"use one of: {', '.join(keys)}",
+                )
             if name in found:
                 first = found[name][0].start_mark.line + 1
-                self.fail(key_node, _join(path, name), _show(value_node),
-                          f"duplicate key (already given at line {first})", "keep only one of them")
+                self.fail(
+                    key_node,
+                    _join(path, name),
+                    _show(value_node),
+                    f"duplicate key (already given at line {first})",
+                    "keep only one of them",
+                )
             found[name] = (key_node, value_node)
             self._key_of[id(value_node)] = key_node
         return found
 
-    def check_keys(self, node: Node, path: str, found: dict[str, tuple[Node, Node]],
-                   keys: dict[str, bool]) -> dict[str, Node]:
+    def check_keys(
+        self, node: Node, path: str, found: dict[str, tuple[Node, Node]], keys: dict[str, bool]
+    ) -> dict[str, Node]:
         where = path or "the top level"
         for name, (key_node, value_node) in found.items():
             if name not in keys:
                 close = difflib.get_close_matches(name, list(keys), n=1, cutoff=0.6)
                 hint = f"did you mean '{close[0]}'? " if close else ""
-                self.fail(key_node, _join(path, name), _show(value_node), f"unknown key in {where}",
-                          f"{hint}allowed keys: {', '.join(keys)}")
+                self.fail(
+                    key_node,
+                    _join(path, name),
+                    _show(value_node),
+                    f"unknown key in {where}",
+                    f"{hint}allowed keys: {', '.join(keys)}",
+                )
         for name, required in keys.items():
             if required and name not in found:
                 dotted = _join(path, name)
                 hint = _HINTS.get(dotted, f"{name}: ...")
-                self.fail(self.key_node(node), dotted, "<missing>",
-                          f"required key is missing in {where}", f"add {hint}")
+                self.fail(
+                    self.key_node(node), dotted, "<missing>", f"required key is missing in {where}", f"add {hint}"
+                )
         return {name: value_node for name, (_key, value_node) in found.items()}
 
     def key_node(self, node: Node) -> Node:
@@ -193,21 +240,27 @@ class _Checker:
             if node.tag == _STR and node.style is None and _PLAIN_EXP_NUMBER.match(node.value):
                 return float(node.value.replace("_", ""))
             if node.tag == _STR:
-                self.fail(node, path, _show(node), "must be a number, not a string",
-                          "write the number without quotes")
-        raise self.error(node, path, _show(node), f"must be a number, not {_kind(node)}",
-                         "write a plain number")
+                self.fail(node, path, _show(node), "must be a number, not a string", "write the number without quotes")
+        raise self.error(node, path, _show(node), f"must be a number, not {_kind(node)}", "write a plain number")
 
-    def number(self, node: Node, path: str, *, lo: float | None = None, hi: float | None = None,
-               lo_open: bool = True, hi_open: bool = True, unit: str = "") -> float:
+    def number(
+        self,
+        node: Node,
+        path: str,
+        *,
+        lo: float | None = None,
+        hi: float | None = None,
+        lo_open: bool = True,
+        hi_open: bool = True,
+        unit: str = "",
+    ) -> float:
         raw = self._raw_number(node, path)
         try:
             value = float(raw)
         except OverflowError:
             self.fail(node, path, _show(node), "is too large", "use a realistic value")
         if not math.isfinite(value):
-            self.fail(node, path, _show(node), "must be a finite number (not NaN or infinity)",
-                      "write a finite value")
+            self.fail(node, path, _show(node), "must be a finite number (not NaN or infinity)", "write a finite value")
         below = lo is not None and (value <= lo if lo_open else value < lo)
         above = hi is not None and (value >= hi if hi_open else value > hi)
         if below or above:
@@ -219,23 +272,21 @@ class _Checker:
                 rng = f"{'>' if lo_open else '>='} {lo:g}"
             else:
                 rng = f"in {left}, {right}"
-            self.fail(node, path, _show(node), f"out of range, must be {rng}{unit}",
-                      f"choose a value {rng}{unit}")
+            self.fail(node, path, _show(node), f"out of range, must be {rng}{unit}", f"choose a value {rng}{unit}")
         return value
 
     def integer(self, node: Node, path: str, lo: int, hi: int) -> int:
         if not (isinstance(node, ScalarNode) and node.tag == _INT):
             what = _kind(node) if not (isinstance(node, ScalarNode) and node.tag == _FLOAT) else "a fraction"
-            self.fail(node, path, _show(node), f"must be an integer, not {what}",
-                      f"write a whole number in {lo}..{hi}")
+            self.fail(node, path, _show(node), f"must be an integer, not {what}", f"write a whole number in {lo}..{hi}")
         try:
             value = _CONSTRUCTOR.construct_yaml_int(node)
         except (ValueError, TypeError):
-            self.fail(node, path, _show(node), "is not a valid integer",
-                      f"write a whole number in {lo}..{hi}")
+            self.fail(node, path, _show(node), "is not a valid integer", f"write a whole number in {lo}..{hi}")
         if not lo <= value <= hi:
-            self.fail(node, path, _show(node), f"out of range, must be in {lo}..{hi}",
-                      f"choose a whole number in {lo}..{hi}")
+            self.fail(
+                node, path, _show(node), f"out of range, must be in {lo}..{hi}", f"choose a whole number in {lo}..{hi}"
+            )
         return value
 
     def string(self, node: Node, path: str, choices: tuple[str, ...] = ()) -> str:
@@ -246,10 +297,23 @@ class _Checker:
         if choices and value not in choices:
             close = difflib.get_close_matches(value, choices, n=1)
             hint = f"did you mean '{close[0]}'? " if close else ""
-            self.fail(node, path, _show(node), f"must be one of {', '.join(choices)}",
-                      f"{hint}use one of: {', '.join(choices)}")
+            self.fail(
+                node,
+                path,
+                _show(node),
+                f"must be one of {', '.join(choices)}",
+                f"{hint}use one of: {', '.join(choices)}",
+            )
         if not value.strip():
             self.fail(node, path, _show(node), "must not be empty", "write a non-empty value")
+        if not value.isprintable():
+            self.fail(
+                node,
+                path,
+                _show(node),
+                "must be one line of printable text",
+                "remove line breaks, tabs and control characters",
+            )
         return value
 
     def sequence(self, node: Node, path: str, what: str) -> list[Node]:
@@ -260,8 +324,13 @@ class _Checker:
     def vec3(self, node: Node, path: str, unit: str) -> Vec3:
         items = self.sequence(node, path, f"a list of 3 numbers [x, y, z] in {unit}")
         if len(items) != 3:
-            self.fail(node, path, _show(node), f"must be 3 numbers [x, y, z], got {len(items)} items",
-                      f"write [x, y, z] in {unit}")
+            self.fail(
+                node,
+                path,
+                _show(node),
+                f"must be 3 numbers [x, y, z], got {len(items)} items",
+                f"write [x, y, z] in {unit}",
+            )
         x, y, z = (self.number(n, f"{path}[{i}]") for i, n in enumerate(items))
         return (x, y, z)
 
@@ -273,13 +342,14 @@ def _syntax_error(source: str, text: str, exc: yaml.YAMLError) -> MissionError:
     detail = f"{problem} ({context})" if context else problem
     if isinstance(exc, yaml.reader.ReaderError):
         line = text.count("\n", 0, exc.position) + 1
-        return MissionError(f"{source}:{line}: (document) = <yaml>: invalid YAML: contains the character "
-                            f"{chr(exc.character)!r} "
-                            "that YAML does not allow; remove it or save the file as plain UTF-8 text")
+        return MissionError(
+            f"{source}:{line}: (document) = <yaml>: invalid YAML: contains the character "
+            f"{chr(exc.character)!r} "
+            "that YAML does not allow; remove it or save the file as plain UTF-8 text"
+        )
     where = f"{source}:{mark.line + 1}" if mark is not None else source
     col = f" near line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-    return MissionError(_one_line(f"{where}: (document) = <yaml>: invalid YAML: {detail}; "
-                                  f"fix the YAML syntax{col}"))
+    return MissionError(_one_line(f"{where}: (document) = <yaml>: invalid YAML: {detail}; fix the YAML syntax{col}"))
 
 
 def parse_mission(text: str, source: str = "<memory>") -> Mission:
@@ -289,8 +359,7 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
     except yaml.YAMLError as exc:
         raise _syntax_error(source, text, exc) from None
     except RecursionError:
-        raise MissionError(f"{source}: (document) = <yaml>: nested too deeply to parse; "
-                           "flatten the document") from None
+        raise MissionError(f"{source}: (document) = <yaml>: nested too deeply to parse; flatten the document") from None
     ck = _Checker(source)
     if root is None:
         ck.fail(None, "", "<empty>", "the mission file is empty", "start it with `schema_version: 1`")
@@ -299,12 +368,21 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
     if "schema_version" in found:
         version_node = found["schema_version"][1]
         if not (isinstance(version_node, ScalarNode) and version_node.tag == _INT):
-            ck.fail(version_node, "schema_version", _show(version_node),
-                    f"must be an integer, not {_kind(version_node)}",
-                    f"write schema_version: {SCHEMA_VERSION}")
+            ck.fail(
+                version_node,
+                "schema_version",
+                _show(version_node),
+                f"must be an integer, not {_kind(version_node)}",
+                f"write schema_version: {SCHEMA_VERSION}",
+            )
         if _CONSTRUCTOR.construct_yaml_int(version_node) != SCHEMA_VERSION:
-            ck.fail(version_node, "schema_version", _show(version_node), "unsupported schema version",
-                    f"this ground station reads schema_version: {SCHEMA_VERSION}")
+            ck.fail(
+                version_node,
+                "schema_version",
+                _show(version_node),
+                "unsupported schema version",
+                f"this ground station reads schema_version: {SCHEMA_VERSION}",
+            )
     top = ck.check_keys(root, "", found, TOP_KEYS)
     name = ck.string(top["name"], "name")
     positions, times = _waypoints(ck, top["waypoints"])
@@ -349,19 +427,26 @@ def load_mission(path: str | Path) -> Mission:
     try:
         data = Path(path).read_bytes()
     except FileNotFoundError:
-        raise MissionError(f"{source}: (file) = {source!r}: no such mission file; "
-                           "check the path (missions/paper.yaml is the paper's mission)") from None
+        raise MissionError(
+            f"{source}: (file) = {source!r}: no such mission file; "
+            "check the path (missions/paper.yaml is the paper's mission)"
+        ) from None
     except IsADirectoryError:
-        raise MissionError(f"{source}: (file) = {source!r}: is a directory, not a mission file; "
-                           "give the path of a .yaml file") from None
+        raise MissionError(
+            f"{source}: (file) = {source!r}: is a directory, not a mission file; give the path of a .yaml file"
+        ) from None
     except OSError as exc:
-        raise MissionError(_one_line(f"{source}: (file) = {source!r}: cannot be read ({exc.strerror}); "
-                                     "check the path and its permissions")) from None
+        raise MissionError(
+            _one_line(
+                f"{source}: (file) = {source!r}: cannot be read ({exc.strerror}); check the path and its permissions"
+            )
+        ) from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise MissionError(f"{source}: (file) = {source!r}: is not UTF-8 text (byte {exc.start}); "
-                           "save the mission file as UTF-8") from None
+        raise MissionError(
+            f"{source}: (file) = {source!r}: is not UTF-8 text (byte {exc.start}); save the mission file as UTF-8"
+        ) from None
     return parse_mission(text, source)
 
 
@@ -371,20 +456,33 @@ def _waypoints(ck: _Checker, node: Node) -> tuple[tuple[Vec3, ...], tuple[float,
     pos_node, time_node = wp["positions_m"], wp["times_s"]
     items = ck.sequence(pos_node, "waypoints.positions_m", "a list of [x, y, z] positions in m")
     if len(items) < 2:
-        ck.fail(pos_node, "waypoints.positions_m", _show(pos_node),
-                f"needs at least 2 waypoints, got {len(items)}",
-                "give the start and at least one more waypoint")
+        ck.fail(
+            pos_node,
+            "waypoints.positions_m",
+            _show(pos_node),
+            f"needs at least 2 waypoints, got {len(items)}",
+            "give the start and at least one more waypoint",
+        )
     positions = tuple(ck.vec3(n, f"waypoints.positions_m[{i}]", "m") for i, n in enumerate(items))
     t_items = ck.sequence(time_node, "waypoints.times_s", "a list of times in s, one per waypoint")
     times = tuple(ck.number(n, f"waypoints.times_s[{i}]") for i, n in enumerate(t_items))
     if len(times) != len(positions):
-        ck.fail(time_node, "waypoints.times_s", _show(time_node),
-                f"{len(times)} times for {len(positions)} waypoints",
-                "give exactly one time per waypoint in positions_m")
+        ck.fail(
+            time_node,
+            "waypoints.times_s",
+            _show(time_node),
+            f"{len(times)} times for {len(positions)} waypoints",
+            "give exactly one time per waypoint in positions_m",
+        )
     for i in range(1, len(times)):
         if not times[i] > times[i - 1]:
-            ck.fail(t_items[i], f"waypoints.times_s[{i}]", _show(t_items[i]),
-                    f"not after the previous time {times[i - 1]:g} s", "times must strictly increase")
+            ck.fail(
+                t_items[i],
+                f"waypoints.times_s[{i}]",
+                _show(t_items[i]),
+                f"not after the previous time {times[i - 1]:g} s",
+                "times must strictly increase",
+            )
     return positions, times
 
 
@@ -411,30 +509,56 @@ def _limits(ck: _Checker, node: Node) -> tuple[float, float, float, float]:
     has_frac, has_abs = "delta_g_over_g" in lim, "delta_g_m_s2" in lim
     if has_frac and has_abs:
         second = max(("delta_g_over_g", "delta_g_m_s2"), key=lambda k: lim[k].start_mark.index)
-        ck.fail(lim[second], f"limits.{second}", _show(lim[second]),
-                "both delta_g_over_g and delta_g_m_s2 are given",
-                "keep exactly one of them (the paper: delta_g_over_g: 0.05)")
+        ck.fail(
+            lim[second],
+            f"limits.{second}",
+            _show(lim[second]),
+            "both delta_g_over_g and delta_g_m_s2 are given",
+            "keep exactly one of them (the paper: delta_g_over_g: 0.05)",
+        )
     if not (has_frac or has_abs):
-        ck.fail(ck.key_node(node), "limits.delta_g_over_g", "<missing>",
-                "the thrust band of eq. (30) is missing",
-                "add exactly one of delta_g_over_g (fraction of g, the paper: 0.05) or delta_g_m_s2")
+        ck.fail(
+            ck.key_node(node),
+            "limits.delta_g_over_g",
+            "<missing>",
+            "the thrust band of eq. (30) is missing",
+            "add exactly one of delta_g_over_g (fraction of g, the paper: 0.05) or delta_g_m_s2",
+        )
     if has_frac:
-        delta_g = ck.number(lim["delta_g_over_g"], "limits.delta_g_over_g", lo=0.0, hi=1.0,
-                            unit=" (g - delta_g must stay > 0, eq. 30)") * g
+        delta_g = (
+            ck.number(
+                lim["delta_g_over_g"],
+                "limits.delta_g_over_g",
+                lo=0.0,
+                hi=1.0,
+                unit=" (g - delta_g must stay > 0, eq. 30)",
+            )
+            * g
+        )
         key = "delta_g_over_g"
     else:
-        delta_g = ck.number(lim["delta_g_m_s2"], "limits.delta_g_m_s2", lo=0.0, hi=g,
-                            unit=f" m/s^2 (g - delta_g must stay > 0 with g = {g:g}, eq. 30)")
+        delta_g = ck.number(
+            lim["delta_g_m_s2"],
+            "limits.delta_g_m_s2",
+            lo=0.0,
+            hi=g,
+            unit=f" m/s^2 (g - delta_g must stay > 0 with g = {g:g}, eq. 30)",
+        )
         key = "delta_g_m_s2"
     if not g - delta_g > 0.0:  # the fraction times g can round up to g
-        ck.fail(lim[key], f"limits.{key}", _show(lim[key]), "g - delta_g must be > 0 (eq. 30)",
-                "choose a smaller delta_g")
+        ck.fail(
+            lim[key], f"limits.{key}", _show(lim[key]), "g - delta_g must be > 0 (eq. 30)", "choose a smaller delta_g"
+        )
     t_node = lim["thrust_limit_m_s2"]
     thrust_limit = ck.number(t_node, "limits.thrust_limit_m_s2", lo=0.0, unit=" m/s^2")
     if not thrust_limit > g + delta_g:
-        ck.fail(t_node, "limits.thrust_limit_m_s2", _show(t_node),
-                f"the reference thrust band g + delta_g = {g + delta_g:g} m/s^2 does not fit under it "
-                "(eqs. 4, 30)", f"raise it above {g + delta_g:g} m/s^2 or lower delta_g")
+        ck.fail(
+            t_node,
+            "limits.thrust_limit_m_s2",
+            _show(t_node),
+            f"the reference thrust band g + delta_g = {g + delta_g:g} m/s^2 does not fit under it (eqs. 4, 30)",
+            f"raise it above {g + delta_g:g} m/s^2 or lower delta_g",
+        )
     return eps_d, delta_g, thrust_limit, g
 
 
@@ -451,21 +575,31 @@ def _spline(ck: _Checker, node: Node) -> SplineSettings:
         mode = ck.string(s["constraint_mode"], "spline.constraint_mode", ("certified", "sampled"))
     samples = ck.integer(s["samples"], "spline.samples", 10, 20000) if "samples" in s else d.n_samples
     refine = ck.integer(s["refine"], "spline.refine", 1, 8) if "refine" in s else d.refine
-    return SplineSettings(degree=degree, n_control_points=n_cp, constraint_mode=mode,  # type: ignore[arg-type]
-                          n_samples=samples, refine=refine)
+    return SplineSettings(
+        degree=degree,
+        n_control_points=n_cp,
+        constraint_mode=mode,  # type: ignore[arg-type]
+        n_samples=samples,
+        refine=refine,
+    )
 
 
-def _tracker(ck: _Checker, node: Node, eps_d_deg: float
-             ) -> tuple[float, float | None, float, tuple[AxisGains, AxisGains, AxisGains]]:
+def _tracker(
+    ck: _Checker, node: Node, eps_d_deg: float
+) -> tuple[float, float | None, float, tuple[AxisGains, AxisGains, AxisGains]]:
     tr = ck.mapping(node, "tracker", TRACKER_KEYS)
     rate_hz = ck.number(tr["rate_hz"], "tracker.rate_hz", lo=0.0, hi=1000.0, hi_open=False, unit=" Hz")
     eps_c = None
     if "eps_c_deg" in tr:
         eps_c = ck.number(tr["eps_c_deg"], "tracker.eps_c_deg", hi=90.0, unit=" deg")
         if not eps_c > eps_d_deg:
-            ck.fail(tr["eps_c_deg"], "tracker.eps_c_deg", _show(tr["eps_c_deg"]),
-                    f"must be larger than limits.eps_d_deg = {eps_d_deg:g} deg (eq. 52)",
-                    f"choose a value in ({eps_d_deg:g}, 90) deg, or remove it to derive it from eq. (52)")
+            ck.fail(
+                tr["eps_c_deg"],
+                "tracker.eps_c_deg",
+                _show(tr["eps_c_deg"]),
+                f"must be larger than limits.eps_d_deg = {eps_d_deg:g} deg (eq. 52)",
+                f"choose a value in ({eps_d_deg:g}, 90) deg, or remove it to derive it from eq. (52)",
+            )
     yaw_rate = 0.0
     if "yaw_rate_deg_s" in tr:
         yaw_rate = ck.number(tr["yaw_rate_deg_s"], "tracker.yaw_rate_deg_s")
@@ -488,7 +622,11 @@ def _vehicle(ck: _Checker, node: Node, positions: tuple[Vec3, ...]) -> VehicleSe
     if "start" in v:
         start = ck.string(v["start"], "vehicle.start", ("airborne", "floor"))
         if start == "floor" and not positions[0][2] > 0.0:
-            ck.fail(v["start"], "vehicle.start", _show(v["start"]),
-                    f"the first waypoint is on or below the floor (z = {positions[0][2]:g} m)",
-                    "lift waypoints.positions_m[0] to z > 0 (e.g. 0.5 m) so the take-off has a target")
+            ck.fail(
+                v["start"],
+                "vehicle.start",
+                _show(v["start"]),
+                f"the first waypoint is on or below the floor (z = {positions[0][2]:g} m)",
+                "lift waypoints.positions_m[0] to z > 0 (e.g. 0.5 m) so the take-off has a target",
+            )
     return VehicleSettings(mass_kg=mass, start=start)  # type: ignore[arg-type]

@@ -551,6 +551,8 @@ CASES = [
         "flight: 5",
         ["must be a mapping, not an integer"],
     ),
+    ("long-key", P + "k" * 61 + ": 1\n", "k" * 57 + "...", "k" * 61, ["not a valid key name"]),
+    ("name-two-lines", replace_once(P, "name: paper-table-1", 'name: "paper\\ntable"'), "name", "name:", ["one line"]),
     ("list-key", P + "[a, b]: 1\n", "[a, b]", "[a, b]: 1", ["a key must be a plain name"]),
 ]
 
