@@ -11,17 +11,14 @@ A Mission is only built after the whole file has passed.
 
 from __future__ import annotations
 
-import difflib
 import math
-import re
 from pathlib import Path
-from typing import NoReturn
 
 import yaml
-from yaml.constructor import SafeConstructor
-from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+from yaml.nodes import Node, ScalarNode
 
 from gcs.errors import MissionError
+from gcs.mission.checks import CONSTRUCTOR, INT, Checker, kind, one_line, show
 from gcs.mission.model import (
     AxisGains,
     Boundary,
@@ -35,12 +32,6 @@ from protocols.thrust import G
 
 SCHEMA_VERSION = 1
 
-_TAG = "tag:yaml.org,2002:"
-_STR, _INT, _FLOAT, _BOOL, _NULL = (_TAG + t for t in ("str", "int", "float", "bool", "null"))
-# YAML 1.1 (PyYAML) reads an exponent without a dot (`1e-3`) as a string; accept it when unquoted.
-_PLAIN_EXP_NUMBER = re.compile(r"[-+]?(\d[\d_]*(\.[\d_]*)?|\.\d[\d_]*)[eE][-+]?\d+\Z")
-_CONSTRUCTOR = SafeConstructor()
-_SHOW_LIMIT = 60
 
 # Allowed keys per section, in documentation order: name -> required?
 TOP_KEYS = {
@@ -77,7 +68,7 @@ FLIGHT_KEYS = {"hover_s": True}
 VEHICLE_KEYS = {"mass_kg": False, "start": False}
 LINK_KEYS = {"url": False}
 
-_HINTS = {
+HINTS = {
     "schema_version": "schema_version: 1",
     "name": "name: my-mission",
     "waypoints": "a waypoints section with positions_m and times_s",
@@ -94,247 +85,6 @@ _HINTS = {
 }
 
 
-def _one_line(text: str) -> str:
-    return " ".join(text.split())
-
-
-def _render(node: Node, depth: int = 0) -> str:
-    if isinstance(node, ScalarNode):
-        if node.tag == _STR and node.style is not None:
-            return repr(node.value)
-        return node.value if node.value != "" else "null"
-    if depth >= 3:
-        return "..."
-    if isinstance(node, SequenceNode):
-        return "[" + ", ".join(_render(n, depth + 1) for n in node.value[:8]) + "]"
-    if isinstance(node, MappingNode):
-        items = (f"{_render(k, depth + 1)}: {_render(v, depth + 1)}" for k, v in node.value[:8])
-        return "{" + ", ".join(items) + "}"
-    return "?"
-
-
-def _show(node: Node | None) -> str:
-    if node is None:
-        return "<missing>"
-    text = _one_line(_render(node))
-    return text if len(text) <= _SHOW_LIMIT else text[: _SHOW_LIMIT - 3] + "..."
-
-
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
-def _kind(node: Node) -> str:
-    if isinstance(node, MappingNode):
-        return "a mapping"
-    if isinstance(node, SequenceNode):
-        return "a list"
-    return {
-        _STR: "a string",
-        _BOOL: "a boolean",
-        _NULL: "null (an empty value)",
-        _INT: "an integer",
-        _FLOAT: "a number",
-    }.get(node.tag, f"a value tagged {node.tag}")
-
-
-class _Checker:
-    """Validates composed nodes; each method returns a plain Python value or raises MissionError."""
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-        self._key_of: dict[int, Node] = {}  # id(value node) -> its key node, for "missing key" lines
-
-    def error(self, node: Node | None, path: str, value: str, what: str, fix: str) -> MissionError:
-        where = self.source if node is None else f"{self.source}:{node.start_mark.line + 1}"
-        return MissionError(_one_line(f"{where}: {path or '(document)'} = {value}: {what}; {fix}"))
-
-    def fail(self, node: Node | None, path: str, value: str, what: str, fix: str) -> NoReturn:
-        raise self.error(node, path, value, what, fix)
-
-    # -- mappings --------------------------------------------------------------------------------
-    def entries(self, node: Node, path: str, keys: dict[str, bool]) -> dict[str, tuple[Node, Node]]:
-        """Key -> (key node, value node), with duplicate keys rejected; keys not yet checked."""
-        where = path or "the top level"
-        if not isinstance(node, MappingNode):
-            self.fail(
-                node,
-                path,
-                _show(node),
-                f"must be a mapping, not {_kind(node)}",
-                f"write {where} as `key: value` lines with keys {', '.join(keys)}",
-            )
-        found: dict[str, tuple[Node, Node]] = {}
-        for key_node, value_node in node.value:
-            if not isinstance(key_node, ScalarNode):
-                self.fail(
-                    key_node,
-                    _join(path, _show(key_node)),
-                    _show(value_node),
-                    "a key must be a plain name",
-                    f"use one of: {', '.join(keys)}",
-                )
-            name = key_node.value
-            if len(name) > _SHOW_LIMIT or not name.isprintable():
-                self.fail(
-                    key_node,
-                    _join(path, _show(key_node)),
-                    _show(value_node),
-                    "is not a valid key name",
-                    f"use one of: {', '.join(keys)}",
-                )
-            if name in found:
-                first = found[name][0].start_mark.line + 1
-                self.fail(
-                    key_node,
-                    _join(path, name),
-                    _show(value_node),
-                    f"duplicate key (already given at line {first})",
-                    "keep only one of them",
-                )
-            found[name] = (key_node, value_node)
-            self._key_of[id(value_node)] = key_node
-        return found
-
-    def check_keys(
-        self, node: Node, path: str, found: dict[str, tuple[Node, Node]], keys: dict[str, bool]
-    ) -> dict[str, Node]:
-        where = path or "the top level"
-        for name, (key_node, value_node) in found.items():
-            if name not in keys:
-                close = difflib.get_close_matches(name, list(keys), n=1, cutoff=0.6)
-                hint = f"did you mean '{close[0]}'? " if close else ""
-                self.fail(
-                    key_node,
-                    _join(path, name),
-                    _show(value_node),
-                    f"unknown key in {where}",
-                    f"{hint}allowed keys: {', '.join(keys)}",
-                )
-        for name, required in keys.items():
-            if required and name not in found:
-                dotted = _join(path, name)
-                hint = _HINTS.get(dotted, f"{name}: ...")
-                self.fail(
-                    self.key_node(node), dotted, "<missing>", f"required key is missing in {where}", f"add {hint}"
-                )
-        return {name: value_node for name, (_key, value_node) in found.items()}
-
-    def key_node(self, node: Node) -> Node:
-        """The key line of a section (where "missing" is reported), else the node itself."""
-        return self._key_of.get(id(node), node)
-
-    def mapping(self, node: Node, path: str, keys: dict[str, bool]) -> dict[str, Node]:
-        return self.check_keys(node, path, self.entries(node, path, keys), keys)
-
-    # -- scalars ---------------------------------------------------------------------------------
-    def _raw_number(self, node: Node, path: str) -> float | int:
-        if isinstance(node, ScalarNode):
-            try:
-                if node.tag == _INT:
-                    return _CONSTRUCTOR.construct_yaml_int(node)
-                if node.tag == _FLOAT:
-                    return _CONSTRUCTOR.construct_yaml_float(node)
-            except (ValueError, TypeError, OverflowError):
-                self.fail(node, path, _show(node), "is not a valid number", "write a plain decimal number")
-            if node.tag == _STR and node.style is None and _PLAIN_EXP_NUMBER.match(node.value):
-                return float(node.value.replace("_", ""))
-            if node.tag == _STR:
-                self.fail(node, path, _show(node), "must be a number, not a string", "write the number without quotes")
-        raise self.error(node, path, _show(node), f"must be a number, not {_kind(node)}", "write a plain number")
-
-    def number(
-        self,
-        node: Node,
-        path: str,
-        *,
-        lo: float | None = None,
-        hi: float | None = None,
-        lo_open: bool = True,
-        hi_open: bool = True,
-        unit: str = "",
-    ) -> float:
-        raw = self._raw_number(node, path)
-        try:
-            value = float(raw)
-        except OverflowError:
-            self.fail(node, path, _show(node), "is too large", "use a realistic value")
-        if not math.isfinite(value):
-            self.fail(node, path, _show(node), "must be a finite number (not NaN or infinity)", "write a finite value")
-        below = lo is not None and (value <= lo if lo_open else value < lo)
-        above = hi is not None and (value >= hi if hi_open else value > hi)
-        if below or above:
-            left = "" if lo is None else f"{'(' if lo_open else '['}{lo:g}"
-            right = "" if hi is None else f"{hi:g}{')' if hi_open else ']'}"
-            if lo is None:
-                rng = f"{'<' if hi_open else '<='} {hi:g}"
-            elif hi is None:
-                rng = f"{'>' if lo_open else '>='} {lo:g}"
-            else:
-                rng = f"in {left}, {right}"
-            self.fail(node, path, _show(node), f"out of range, must be {rng}{unit}", f"choose a value {rng}{unit}")
-        return value
-
-    def integer(self, node: Node, path: str, lo: int, hi: int) -> int:
-        if not (isinstance(node, ScalarNode) and node.tag == _INT):
-            what = _kind(node) if not (isinstance(node, ScalarNode) and node.tag == _FLOAT) else "a fraction"
-            self.fail(node, path, _show(node), f"must be an integer, not {what}", f"write a whole number in {lo}..{hi}")
-        try:
-            value = _CONSTRUCTOR.construct_yaml_int(node)
-        except (ValueError, TypeError):
-            self.fail(node, path, _show(node), "is not a valid integer", f"write a whole number in {lo}..{hi}")
-        if not lo <= value <= hi:
-            self.fail(
-                node, path, _show(node), f"out of range, must be in {lo}..{hi}", f"choose a whole number in {lo}..{hi}"
-            )
-        return value
-
-    def string(self, node: Node, path: str, choices: tuple[str, ...] = ()) -> str:
-        if not (isinstance(node, ScalarNode) and node.tag == _STR):
-            fix = f"use one of: {', '.join(choices)}" if choices else "write a text value (quote it)"
-            self.fail(node, path, _show(node), f"must be a string, not {_kind(node)}", fix)
-        value = node.value
-        if choices and value not in choices:
-            close = difflib.get_close_matches(value, choices, n=1)
-            hint = f"did you mean '{close[0]}'? " if close else ""
-            self.fail(
-                node,
-                path,
-                _show(node),
-                f"must be one of {', '.join(choices)}",
-                f"{hint}use one of: {', '.join(choices)}",
-            )
-        if not value.strip():
-            self.fail(node, path, _show(node), "must not be empty", "write a non-empty value")
-        if not value.isprintable():
-            self.fail(
-                node,
-                path,
-                _show(node),
-                "must be one line of printable text",
-                "remove line breaks, tabs and control characters",
-            )
-        return value
-
-    def sequence(self, node: Node, path: str, what: str) -> list[Node]:
-        if not isinstance(node, SequenceNode):
-            self.fail(node, path, _show(node), f"must be a list, not {_kind(node)}", f"write {what}")
-        return list(node.value)
-
-    def vec3(self, node: Node, path: str, unit: str) -> Vec3:
-        items = self.sequence(node, path, f"a list of 3 numbers [x, y, z] in {unit}")
-        if len(items) != 3:
-            self.fail(
-                node,
-                path,
-                _show(node),
-                f"must be 3 numbers [x, y, z], got {len(items)} items",
-                f"write [x, y, z] in {unit}",
-            )
-        x, y, z = (self.number(n, f"{path}[{i}]") for i, n in enumerate(items))
-        return (x, y, z)
-
-
 def _syntax_error(source: str, text: str, exc: yaml.YAMLError) -> MissionError:
     mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
     problem = getattr(exc, "problem", None) or "cannot be parsed"
@@ -349,7 +99,7 @@ def _syntax_error(source: str, text: str, exc: yaml.YAMLError) -> MissionError:
         )
     where = f"{source}:{mark.line + 1}" if mark is not None else source
     col = f" near line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-    return MissionError(_one_line(f"{where}: (document) = <yaml>: invalid YAML: {detail}; fix the YAML syntax{col}"))
+    return MissionError(one_line(f"{where}: (document) = <yaml>: invalid YAML: {detail}; fix the YAML syntax{col}"))
 
 
 def parse_mission(text: str, source: str = "<memory>") -> Mission:
@@ -360,26 +110,26 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
         raise _syntax_error(source, text, exc) from None
     except RecursionError:
         raise MissionError(f"{source}: (document) = <yaml>: nested too deeply to parse; flatten the document") from None
-    ck = _Checker(source)
+    ck = Checker(source, HINTS)
     if root is None:
         ck.fail(None, "", "<empty>", "the mission file is empty", "start it with `schema_version: 1`")
     found = ck.entries(root, "", TOP_KEYS)
     # The version first: a newer file should say so rather than report its new keys as unknown.
     if "schema_version" in found:
         version_node = found["schema_version"][1]
-        if not (isinstance(version_node, ScalarNode) and version_node.tag == _INT):
+        if not (isinstance(version_node, ScalarNode) and version_node.tag == INT):
             ck.fail(
                 version_node,
                 "schema_version",
-                _show(version_node),
-                f"must be an integer, not {_kind(version_node)}",
+                show(version_node),
+                f"must be an integer, not {kind(version_node)}",
                 f"write schema_version: {SCHEMA_VERSION}",
             )
-        if _CONSTRUCTOR.construct_yaml_int(version_node) != SCHEMA_VERSION:
+        if CONSTRUCTOR.construct_yaml_int(version_node) != SCHEMA_VERSION:
             ck.fail(
                 version_node,
                 "schema_version",
-                _show(version_node),
+                show(version_node),
                 "unsupported schema version",
                 f"this ground station reads schema_version: {SCHEMA_VERSION}",
             )
@@ -437,7 +187,7 @@ def load_mission(path: str | Path) -> Mission:
         ) from None
     except OSError as exc:
         raise MissionError(
-            _one_line(
+            one_line(
                 f"{source}: (file) = {source!r}: cannot be read ({exc.strerror}); check the path and its permissions"
             )
         ) from None
@@ -451,7 +201,7 @@ def load_mission(path: str | Path) -> Mission:
 
 
 # -- sections --------------------------------------------------------------------------------------
-def _waypoints(ck: _Checker, node: Node) -> tuple[tuple[Vec3, ...], tuple[float, ...]]:
+def _waypoints(ck: Checker, node: Node) -> tuple[tuple[Vec3, ...], tuple[float, ...]]:
     wp = ck.mapping(node, "waypoints", WAYPOINT_KEYS)
     pos_node, time_node = wp["positions_m"], wp["times_s"]
     items = ck.sequence(pos_node, "waypoints.positions_m", "a list of [x, y, z] positions in m")
@@ -459,7 +209,7 @@ def _waypoints(ck: _Checker, node: Node) -> tuple[tuple[Vec3, ...], tuple[float,
         ck.fail(
             pos_node,
             "waypoints.positions_m",
-            _show(pos_node),
+            show(pos_node),
             f"needs at least 2 waypoints, got {len(items)}",
             "give the start and at least one more waypoint",
         )
@@ -470,7 +220,7 @@ def _waypoints(ck: _Checker, node: Node) -> tuple[tuple[Vec3, ...], tuple[float,
         ck.fail(
             time_node,
             "waypoints.times_s",
-            _show(time_node),
+            show(time_node),
             f"{len(times)} times for {len(positions)} waypoints",
             "give exactly one time per waypoint in positions_m",
         )
@@ -479,14 +229,14 @@ def _waypoints(ck: _Checker, node: Node) -> tuple[tuple[Vec3, ...], tuple[float,
             ck.fail(
                 t_items[i],
                 f"waypoints.times_s[{i}]",
-                _show(t_items[i]),
+                show(t_items[i]),
                 f"not after the previous time {times[i - 1]:g} s",
                 "times must strictly increase",
             )
     return positions, times
 
 
-def _boundary(ck: _Checker, node: Node) -> Boundary:
+def _boundary(ck: Checker, node: Node) -> Boundary:
     b = ck.mapping(node, "boundary", BOUNDARY_KEYS)
     zero = (0.0, 0.0, 0.0)
 
@@ -501,7 +251,7 @@ def _boundary(ck: _Checker, node: Node) -> Boundary:
     )
 
 
-def _limits(ck: _Checker, node: Node) -> tuple[float, float, float, float]:
+def _limits(ck: Checker, node: Node) -> tuple[float, float, float, float]:
     """(eps_d_deg, delta_g_m_s2, thrust_limit_m_s2, g_m_s2), checked against eqs. (29), (30), (4)."""
     lim = ck.mapping(node, "limits", LIMIT_KEYS)
     eps_d = ck.number(lim["eps_d_deg"], "limits.eps_d_deg", lo=0.0, hi=90.0, unit=" deg")
@@ -512,7 +262,7 @@ def _limits(ck: _Checker, node: Node) -> tuple[float, float, float, float]:
         ck.fail(
             lim[second],
             f"limits.{second}",
-            _show(lim[second]),
+            show(lim[second]),
             "both delta_g_over_g and delta_g_m_s2 are given",
             "keep exactly one of them (the paper: delta_g_over_g: 0.05)",
         )
@@ -547,7 +297,7 @@ def _limits(ck: _Checker, node: Node) -> tuple[float, float, float, float]:
         key = "delta_g_m_s2"
     if not g - delta_g > 0.0:  # the fraction times g can round up to g
         ck.fail(
-            lim[key], f"limits.{key}", _show(lim[key]), "g - delta_g must be > 0 (eq. 30)", "choose a smaller delta_g"
+            lim[key], f"limits.{key}", show(lim[key]), "g - delta_g must be > 0 (eq. 30)", "choose a smaller delta_g"
         )
     t_node = lim["thrust_limit_m_s2"]
     thrust_limit = ck.number(t_node, "limits.thrust_limit_m_s2", lo=0.0, unit=" m/s^2")
@@ -555,14 +305,14 @@ def _limits(ck: _Checker, node: Node) -> tuple[float, float, float, float]:
         ck.fail(
             t_node,
             "limits.thrust_limit_m_s2",
-            _show(t_node),
+            show(t_node),
             f"the reference thrust band g + delta_g = {g + delta_g:g} m/s^2 does not fit under it (eqs. 4, 30)",
             f"raise it above {g + delta_g:g} m/s^2 or lower delta_g",
         )
     return eps_d, delta_g, thrust_limit, g
 
 
-def _spline(ck: _Checker, node: Node) -> SplineSettings:
+def _spline(ck: Checker, node: Node) -> SplineSettings:
     s = ck.mapping(node, "spline", SPLINE_KEYS)
     d = SplineSettings()
     degree = ck.integer(s["degree"], "spline.degree", 3, 9) if "degree" in s else d.degree
@@ -585,7 +335,7 @@ def _spline(ck: _Checker, node: Node) -> SplineSettings:
 
 
 def _tracker(
-    ck: _Checker, node: Node, eps_d_deg: float
+    ck: Checker, node: Node, eps_d_deg: float
 ) -> tuple[float, float | None, float, tuple[AxisGains, AxisGains, AxisGains]]:
     tr = ck.mapping(node, "tracker", TRACKER_KEYS)
     rate_hz = ck.number(tr["rate_hz"], "tracker.rate_hz", lo=0.0, hi=1000.0, hi_open=False, unit=" Hz")
@@ -596,7 +346,7 @@ def _tracker(
             ck.fail(
                 tr["eps_c_deg"],
                 "tracker.eps_c_deg",
-                _show(tr["eps_c_deg"]),
+                show(tr["eps_c_deg"]),
                 f"must be larger than limits.eps_d_deg = {eps_d_deg:g} deg (eq. 52)",
                 f"choose a value in ({eps_d_deg:g}, 90) deg, or remove it to derive it from eq. (52)",
             )
@@ -614,7 +364,7 @@ def _tracker(
     return rate_hz, eps_c, yaw_rate, (gains[0], gains[1], gains[2])
 
 
-def _vehicle(ck: _Checker, node: Node, positions: tuple[Vec3, ...]) -> VehicleSettings:
+def _vehicle(ck: Checker, node: Node, positions: tuple[Vec3, ...]) -> VehicleSettings:
     v = ck.mapping(node, "vehicle", VEHICLE_KEYS)
     d = VehicleSettings()
     mass = ck.number(v["mass_kg"], "vehicle.mass_kg", lo=0.0, unit=" kg") if "mass_kg" in v else d.mass_kg
@@ -625,7 +375,7 @@ def _vehicle(ck: _Checker, node: Node, positions: tuple[Vec3, ...]) -> VehicleSe
             ck.fail(
                 v["start"],
                 "vehicle.start",
-                _show(v["start"]),
+                show(v["start"]),
                 f"the first waypoint is on or below the floor (z = {positions[0][2]:g} m)",
                 "lift waypoints.positions_m[0] to z > 0 (e.g. 0.5 m) so the take-off has a target",
             )
