@@ -1,0 +1,105 @@
+"""Loco TWR ranging, the 4-sigma gate, and the EKF's precision with the vehicle still."""
+
+import math
+
+import numpy as np
+from fs_helpers import fly, make_vehicle
+
+from firmware_sim.loco import LocoTag
+from firmware_sim.params import LocoParams
+from protocols.setpoint import FirmwareSetpoint
+
+
+def still_errors(noise_std: float | None = None, seconds: float = 20.0, seed: int = 3) -> np.ndarray:
+    """Position error (estimate - truth) of a vehicle held still at (0.4, -0.3, 1.2), after 2 s."""
+    loco = LocoParams() if noise_std is None else LocoParams(range_noise_std_m=noise_std)
+    v = make_vehicle(seed, sensing="loco", loco=loco, start="airborne", start_position_m=(0.4, -0.3, 1.2))
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), 2.0)
+    errs = []
+    for _ in range(round(seconds * 100)):
+        v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
+        v.step(10)
+        errs.append(np.subtract(v.estimate.p_W, v.truth.p_W))
+    assert v.truth.p_W == (0.4, -0.3, 1.2)
+    return np.array(errs)
+
+
+def test_round_robin_noise_and_outliers():
+    p = LocoParams(range_noise_std_m=0.1, outlier_prob=0.1)
+    tag = LocoTag(p, np.random.default_rng(1))
+    ds = {i: [] for i in range(6)}
+    order = []
+    for _ in range(6000):
+        r = tag.measure(0.0, 0.0, 1.0)
+        if r is not None:
+            ds[r.anchor_index].append(r.distance_m)
+        order.append(tag.next_anchor)
+    assert order[:7] == [1, 2, 3, 4, 5, 0, 1]
+    assert tag.measured == 6000
+    assert 500 < tag.outliers_injected < 700  # 10 % of 6000
+    ax, ay, az = p.anchors[0]
+    true0 = math.sqrt(ax * ax + ay * ay + (1.0 - az) ** 2)
+    accepted = np.array(ds[0])
+    clean = accepted[np.abs(accepted - true0) < 0.45]
+    assert abs(clean.std() - 0.1) < 0.01
+    assert abs(clean.mean() - true0) < 0.01
+
+
+def test_gate_rejects_outliers_4_sigma_from_history():
+    """Like FW lpsTwrTag.c the history holds every raw range, outliers included, so the gate is leaky."""
+    p = LocoParams(range_noise_std_m=0.05, outlier_prob=0.05, outlier_min_m=1.0, outlier_max_m=3.0)
+    tag = LocoTag(p, np.random.default_rng(2))
+    out_seen = out_rejected = clean_seen = clean_rejected = 0
+    for _ in range(12000):
+        before = tag.outliers_injected
+        r = tag.measure(0.5, 0.5, 1.0)
+        if tag.measured <= 6 * 32:  # history not full yet: no gate
+            continue
+        if tag.outliers_injected > before:
+            out_seen += 1
+            out_rejected += r is None
+        else:
+            clean_seen += 1
+            clean_rejected += r is None
+    assert out_seen > 400
+    assert out_rejected / out_seen > 0.5
+    assert clean_rejected / clean_seen < 0.005
+    # history of 32 clean ranges of std 5 cm: a range 0.3 m off is > 4 sigma and must be rejected
+    tag = LocoTag(LocoParams(range_noise_std_m=0.05, outlier_prob=0.0), np.random.default_rng(3))
+    for _ in range(6 * 32):
+        tag.measure(0.5, 0.5, 1.0)
+    k = tag.next_anchor
+    ax, ay, az = tag.anchors[k]
+    hist = np.array(tag.history[k])
+    far = hist.mean() + 4.5 * hist.std()
+    tag.params = LocoParams(range_noise_std_m=0.0, outlier_prob=0.0)
+    true_d = math.dist((0.5, 0.5, 1.0), (ax, ay, az))
+    # place the tag so the true (noise-free) range is exactly `far`
+    scale = far / true_d
+    pos = tuple(a + (q - a) * scale for a, q in zip((ax, ay, az), (0.5, 0.5, 1.0), strict=True))
+    assert tag.measure(*pos) is None
+
+
+def test_still_vehicle_precision_matches_default_configuration():
+    e = still_errors()
+    rms3d = math.sqrt((e**2).sum(axis=1).mean())
+    # Default: 0.35 m range noise, 6 anchors, 200 ranges/s -> about 10 cm (the paper's Loco precision).
+    assert 0.06 < rms3d < 0.15
+    assert np.all(np.abs(e.mean(axis=0)) < 0.06)
+    assert np.all(e.std(axis=0) > 0.02)
+
+
+def test_precision_scales_with_the_configured_range_noise():
+    low = still_errors(noise_std=0.1, seconds=10.0)
+    high = still_errors(noise_std=0.4, seconds=10.0)
+    ratio = math.sqrt((high**2).sum(1).mean()) / math.sqrt((low**2).sum(1).mean())
+    assert 2.5 < ratio < 5.5  # about 4x for 4x the range noise
+
+
+def test_perfect_sensing_reports_the_truth():
+    v = make_vehicle(sensing="perfect", start="airborne", start_position_m=(0.1, 0.2, 0.9))
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), 0.01)
+    fly(v, FirmwareSetpoint(3.0, 2.0, 5.0, 42000), 1.0)
+    assert v.estimate.p_W == v.truth.p_W
+    assert v.estimate.v_W == v.truth.v_W
+    assert v.loco.measured == 0
