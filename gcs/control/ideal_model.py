@@ -29,9 +29,9 @@ class ClosedLoopResult:
     """Arrays of one closed-loop run. Inner-rate arrays have N rows, command arrays M rows."""
 
     t_s: np.ndarray  # (N,) s
-    p_W: np.ndarray  # (N, 3) m  # noqa: N815
-    v_W: np.ndarray  # (N, 3) m/s  # noqa: N815
-    p_ref_W: np.ndarray  # (N, 3) m  # noqa: N815
+    p_W: np.ndarray  # (N, 3) m
+    v_W: np.ndarray  # (N, 3) m/s
+    p_ref_W: np.ndarray  # (N, 3) m
     attitude: np.ndarray  # (N, 3) rad: roll, pitch, yaw (actual)
     thrust_m_s2: np.ndarray  # (N,) m/s^2, actual T = min(T_r, T_limit) (4)
     t_cmd_s: np.ndarray  # (M,) s

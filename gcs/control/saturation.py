@@ -26,7 +26,7 @@ def saturation_limit(a_ref: float, U: float) -> float:
     return U - abs(a_ref)
 
 
-def nested_saturation(  # noqa: PLR0917 (the runtime's interface: positional e, e_dot, a_ref, U, k1, k2)
+def nested_saturation(
     e: float, e_dot: float, a_ref: float, U: float, k1: float, k2: float
 ) -> tuple[float, float, bool]:
     """Nested saturation, eq. (40), with the varying limit of eq. (41); bounded as in eq. (43).

@@ -17,8 +17,7 @@ gain = st.floats(0.05, 20.0)
 bound = st.floats(0.05, 9.0)
 
 
-def naive_law(  # noqa: PLR0917
-    e: float, ed: float, a: float, U: float, k1: float, k2: float) -> float:
+def naive_law(e: float, ed: float, a: float, U: float, k1: float, k2: float) -> float:
     """Eq. (40) written literally, with eq. (42) as sign(s) min(|s|, 1)."""
     lam = U - abs(a)
 
@@ -56,8 +55,7 @@ def test_saturation_limit_eq41():
 
 @settings(max_examples=5000, deadline=None)
 @given(any_float, any_float, st.floats(0.0, 0.999), bound, gain, gain, st.booleans())
-def test_nested_saturation_bounded_and_never_nan(  # noqa: PLR0917
-    e, ed, frac, U, k1, k2, neg):
+def test_nested_saturation_bounded_and_never_nan(e, ed, frac, U, k1, k2, neg):
     """Eq. (43): |u_q| <= U_q for any error (even +-inf), any reference strictly inside U."""
     a = (-1.0 if neg else 1.0) * frac * U
     u, lam, sat = nested_saturation(e, ed, a, U, k1, k2)
@@ -76,8 +74,7 @@ def test_nested_saturation_bounded_and_never_nan(  # noqa: PLR0917
 
 @settings(max_examples=3000, deadline=None)
 @given(moderate, moderate, st.floats(0.0, 0.99), bound, gain, gain, st.booleans())
-def test_nested_saturation_matches_eq40_literally(  # noqa: PLR0917
-    e, ed, frac, U, k1, k2, neg):
+def test_nested_saturation_matches_eq40_literally(e, ed, frac, U, k1, k2, neg):
     a = (-1.0 if neg else 1.0) * frac * U
     u, lam, sat = nested_saturation(e, ed, a, U, k1, k2)
     assert math.isclose(u, naive_law(e, ed, a, U, k1, k2), rel_tol=1e-12, abs_tol=1e-12)
@@ -110,8 +107,7 @@ def test_nested_saturation_saturates_at_lambda():
     assert u < 0.0
 
 
-def _rk4_error_dynamics(  # noqa: PLR0917
-    e, ed, lam, k1, k2, dt, n):
+def _rk4_error_dynamics(e, ed, lam, k1, k2, dt, n):
     """Vectorized RK4 of eq. (44) (law (40) on the double integrator (36))."""
 
     def f(x, xd):
