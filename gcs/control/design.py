@@ -124,8 +124,8 @@ def choose_bounds(
         need = math.degrees(math.atan(math.sqrt(2.0) * u_lo / (g - z_lo)))
         raise InfeasiblePlanError(
             f"bound design: no U meets (45)-(48): with U_x = U_y = {u_lo:.4f} m/s^2 the largest U_z is "
-            f"{uz(u_lo):.4f} < the floor max |z_ddot_ref| + lambda_min = {z_lo:.4f}; use tracker.eps_c_deg >= {need:.2f} "
-            f"or a gentler plan (larger times between waypoints)"
+            f"{uz(u_lo):.4f} < the floor max |z_ddot_ref| + lambda_min = {z_lo:.4f}; "
+            f"use tracker.eps_c_deg >= {need:.2f} or a gentler plan (larger times between waypoints)"
         )
     # The largest u for which U_z can still meet its floor (uz is decreasing in u): bisection.
     lo, hi = u_lo, max(u_lo, thrust_limit)

@@ -22,7 +22,8 @@ def format_report(result: PlanResult) -> str:
         f"build {r.build_time_s * 1e3:.1f} ms, plan total {r.plan_time_s * 1e3:.1f} ms",
         f"cost (32) integral |xi_dot|^2 dt = {r.cost:.6f} m^2/s",
         f"dense check at {c.n_times} times:",
-        f"  max eps(t) (12)   {c.max_eps_deg:8.4f} deg  <= eps_d {eps_d:g} deg   margin {eps_d - c.max_eps_deg:+.4f} deg"
+        f"  max eps(t) (12)   {c.max_eps_deg:8.4f} deg  <= eps_d {eps_d:g} deg"
+        f"   margin {eps_d - c.max_eps_deg:+.4f} deg"
         f"  (at t = {c.t_max_eps_s:.3f} s)",
         f"  thrust (9)        [{c.min_thrust_m_s2:.4f}, {c.max_thrust_m_s2:.4f}] m/s^2"
         f" within [{lo:.4f}, {hi:.4f}]   margins {c.min_thrust_m_s2 - lo:+.4f} / {hi - c.max_thrust_m_s2:+.4f}",

@@ -31,8 +31,9 @@ def main() -> None:
     med = statistics.median(times)
     print(f"first plan (build + solve + check): {first.report.plan_time_s * 1e3:.1f} ms "
           f"(build {first.report.build_time_s * 1e3:.1f} ms)")
-    print(f"warm plan_mission, median of 20: {med * 1e3:.2f} ms (IPOPT solve median {statistics.median(solves) * 1e3:.2f} ms)"
-          f"; ratio to the paper's {PAPER_SECONDS_YALMIP} s: {PAPER_SECONDS_YALMIP / med:.0f}x faster")
+    print(f"warm plan_mission, median of 20: {med * 1e3:.2f} ms "
+          f"(IPOPT solve median {statistics.median(solves) * 1e3:.2f} ms); "
+          f"ratio to the paper's {PAPER_SECONDS_YALMIP} s: {PAPER_SECONDS_YALMIP / med:.0f}x faster")
     t = time.perf_counter()
     subprocess.run([sys.executable, "-m", "gcs.cli", "plan", "missions/paper.yaml"], check=True, capture_output=True)
     print(f"cold CLI run `gcs plan missions/paper.yaml`: {time.perf_counter() - t:.3f} s (imports included)")
@@ -41,7 +42,8 @@ def main() -> None:
           f"{first.report.cost / sampled.report.cost:.5f} (20 control points, degree 5)")
     print(f"sampled mode ({mission.spline.n_samples} samples): max eps between samples "
           f"{sampled.report.dense.max_eps_deg:.4f} deg vs eps_d {5:g} deg "
-          f"(violation {sampled.report.dense.max_eps_deg - 5:.4f} deg); certified max eps {first.report.dense.max_eps_deg:.4f} deg")
+          f"(violation {sampled.report.dense.max_eps_deg - 5:.4f} deg); "
+          f"certified max eps {first.report.dense.max_eps_deg:.4f} deg")
 
 
 if __name__ == "__main__":

@@ -39,7 +39,8 @@ def test_plan_paper_mission_writes_a_plan_scipy_can_evaluate(tmp_path):
 
 
 def test_infeasible_mission_exits_2_with_one_line_and_no_traceback(tmp_path):
-    text = PAPER.read_text().replace("[[0, 0, 0], [0.5, 2, 1], [1.5, 2, 1], [2, 0, 0]]", "[[0, 0, 0], [20, 2, 1], [40, 2, 1], [50, 0, 0]]")
+    far = "[[0, 0, 0], [20, 2, 1], [40, 2, 1], [50, 0, 0]]"
+    text = PAPER.read_text().replace("[[0, 0, 0], [0.5, 2, 1], [1.5, 2, 1], [2, 0, 0]]", far)
     bad = tmp_path / "far.yaml"
     bad.write_text(text)
     proc = run_gcs("plan", str(bad), "--out", str(tmp_path / "plan.json"))
