@@ -101,7 +101,9 @@ class Client:
 
     def setpoint(self, roll_rad=0.0, pitch_rad=0.0, yaw_rate_rad_s=0.0, thrust16=0, t_ms=0):
         f = encode_attitude_target(roll_rad, pitch_rad, 0.0, yaw_rate_rad_s, thrust16)
-        self.mav.set_attitude_target_send(t_ms, 1, 1, f.type_mask, f.q_wxyz_ned, 0, 0, f.body_yaw_rate_rad_s, f.thrust01)
+        self.mav.set_attitude_target_send(
+            t_ms, 1, 1, f.type_mask, f.q_wxyz_ned, 0, 0, f.body_yaw_rate_rad_s, f.thrust01
+        )
 
     def step(self, *args, **kw) -> dict:
         """Lockstep: send a setpoint, return the three per-step messages by type."""

@@ -38,7 +38,7 @@ def test_ready_line_and_clean_exit_on_sigint():
 
 
 def test_client_flies_an_attitude_sequence_in_lockstep(lockstep):
-    sim, c = lockstep
+    _sim, c = lockstep
     hb = c.hello()
     assert hb.type == ML.MAV_TYPE_QUADROTOR
     assert hb.get_srcSystem() == 1
@@ -70,7 +70,7 @@ def test_client_flies_an_attitude_sequence_in_lockstep(lockstep):
 
 
 def test_commands_timesync_and_reboot(lockstep):
-    sim, c = lockstep
+    _sim, c = lockstep
     c.step(thrust16=0)
     for _ in range(20):
         c.step(thrust16=HOVER16)
@@ -94,7 +94,7 @@ def test_commands_timesync_and_reboot(lockstep):
 
 
 def test_parameters(lockstep):
-    sim, c = lockstep
+    _sim, c = lockstep
     c.mav.param_request_list_send(1, 1)
     values = {}
     while True:
@@ -193,7 +193,7 @@ def test_udpout_connect_sends_first():
     ],
 )
 def test_user_errors_print_one_line(args, needle):
-    r = subprocess.run([CLI, *args], capture_output=True, text=True, timeout=20)
+    r = subprocess.run([CLI, *args], capture_output=True, text=True, timeout=20, check=False)
     assert r.returncode == 2
     assert r.stdout == ""
     lines = r.stderr.strip().splitlines()
@@ -209,7 +209,9 @@ def test_port_in_use_is_a_user_error():
     try:
         port = s.getsockname()[1]
         t0 = time.monotonic()
-        r = subprocess.run([CLI, "--listen", f"udpin:127.0.0.1:{port}"], capture_output=True, text=True, timeout=20)
+        r = subprocess.run(
+            [CLI, "--listen", f"udpin:127.0.0.1:{port}"], capture_output=True, text=True, timeout=20, check=False
+        )
         assert time.monotonic() - t0 < 20
         assert r.returncode == 2
         assert r.stderr.startswith("error: cannot bind 127.0.0.1:")
