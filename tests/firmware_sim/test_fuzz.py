@@ -1,0 +1,145 @@
+"""Fuzz the MAVLink input: random, mutated, truncated and foreign frames are counted, never fatal."""
+
+import math
+import struct
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from sim_process import Client, Sim
+
+from firmware_sim.clock import ManualClock
+from firmware_sim.link import UdpLink, parse_link_url
+from firmware_sim.mavlink_endpoint import Endpoint
+from firmware_sim.params import SimConfig
+from firmware_sim.vehicle import Vehicle
+from protocols.mavlink_dialect import new_codec
+from protocols.thrust import ThrustCurve
+
+HOVER01 = ThrustCurve().hover_thrust16 / 65535
+
+
+def make_endpoint(seed: int = 0) -> Endpoint:
+    cfg = SimConfig(sensing="loco", start="airborne", start_position_m=(0.0, 0.0, 1.0))
+    v = Vehicle(cfg, np.random.default_rng(seed))
+    return Endpoint(v, UdpLink(parse_link_url("udpin:127.0.0.1:0")), ManualClock(), "lockstep")
+
+
+def valid_frames(rng: np.random.Generator, target_system: int = 1) -> list[bytes]:
+    tx = new_codec(255, 190)
+    f = [float(x) for x in rng.normal(size=6)]
+    msgs = [
+        tx.set_attitude_target_encode(1, target_system, 1, 3, [1.0, 0.0, 0.0, 0.0], 0, 0, f[0], HOVER01),
+        tx.set_attitude_target_encode(1, target_system, 1, 3, [f[1], f[2], f[3], f[4]], f[5], 0, float("nan"), 2.0),
+        tx.command_long_encode(target_system, 1, int(rng.integers(0, 65536)), 0, *f[:6], 0.0),
+        tx.param_set_encode(target_system, 1, b"RATE_RLL_KP", f[0] * 100, 9),
+        tx.param_request_read_encode(target_system, 1, b"NOPE", int(rng.integers(-5, 40))),
+        tx.timesync_encode(0, int(rng.integers(0, 2**62))),
+        tx.heartbeat_encode(6, 8, 0, 0, 0),
+        tx.param_request_list_encode(target_system, 1),
+    ]
+    return [bytes(m.pack(tx)) for m in msgs]
+
+
+def mutate(rng: np.random.Generator, frame: bytes) -> bytes:
+    b = bytearray(frame)
+    kind = int(rng.integers(0, 6))
+    if kind == 0:  # flip bytes
+        for _ in range(int(rng.integers(1, 6))):
+            b[int(rng.integers(0, len(b)))] ^= int(rng.integers(1, 256))
+    elif kind == 1:  # truncate
+        b = b[: int(rng.integers(0, len(b)))]
+    elif kind == 2:  # random bytes behind a MAVLink 2 start byte
+        b = bytearray([0xFD]) + bytearray(rng.integers(0, 256, int(rng.integers(0, 300)), dtype=np.uint8).tobytes())
+    elif kind == 3:  # unknown (foreign dialect) message id with a plausible header
+        payload = rng.integers(0, 256, int(rng.integers(1, 40)), dtype=np.uint8).tobytes()
+        msgid = int(rng.integers(60000, 2**24))
+        hdr = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, 0, 255, 190, msgid & 0xFFFF, msgid >> 16)
+        b = bytearray(hdr + payload + b"\x00\x00")
+    elif kind == 4:  # two frames glued, the first one cut
+        b = b[: max(1, len(b) // 2)] + bytearray(frame)
+    elif len(b) > 1:  # bad length byte
+        b[1] = int(rng.integers(0, 256))
+    return bytes(b)
+
+
+def test_thousands_of_mutated_frames_are_counted_and_survived():
+    ep = make_endpoint()
+    rng = np.random.default_rng(42)
+    n = 0
+    foreign = 0
+    for i in range(12000):
+        frames = valid_frames(rng, target_system=7 if i % 10 == 0 else 1)
+        frame = frames[int(rng.integers(0, len(frames)))]
+        if i % 10 == 0:
+            ep.handle_datagram(frame)  # well-formed, for another system
+            foreign += frame[7] in (82, 76, 23, 20, 21)  # msg ids with a target_system
+        else:
+            ep.handle_datagram(mutate(rng, frame))
+        n += 1
+        if i % 997 == 0:  # and some pure noise
+            ep.handle_datagram(rng.integers(0, 256, int(rng.integers(0, 600)), dtype=np.uint8).tobytes())
+            n += 1
+    c = ep.counters
+    assert c.rx_datagrams == n
+    assert c.rx_bad > 8000  # most mutations break the CRC or the framing
+    assert c.rx_foreign >= foreign > 500
+    assert c.rx_handler_errors == 0
+    # The vehicle still flies and its state is finite.
+    before = ep.vehicle.tick
+    steps = c.lockstep_steps
+    ep.handle_datagram(valid_frames(rng)[0])
+    assert ep.counters.lockstep_steps == steps + 1
+    assert ep.vehicle.tick == before + 10
+    assert all(math.isfinite(x) for x in (*ep.vehicle.truth.p_W, *ep.vehicle.estimate.p_W))
+    ep.link.close()
+
+
+def test_nan_setpoints_are_rejected_without_stepping():
+    ep = make_endpoint()
+    tx = new_codec(255, 190)
+    m = tx.set_attitude_target_encode(1, 1, 1, 3, [float("nan"), 0.0, 0.0, 0.0], 0, 0, 0.0, 0.5)
+    ep.handle_datagram(bytes(m.pack(tx)))
+    m = tx.set_attitude_target_encode(1, 1, 1, 3, [1.0, 0.0, 0.0, 0.0], 0, 0, 0.0, 1.5)
+    ep.handle_datagram(bytes(m.pack(tx)))
+    assert ep.counters.setpoints_rejected == 2
+    assert ep.counters.lockstep_steps == 0
+    assert ep.vehicle.tick == 0
+    ep.link.close()
+
+
+@given(st.binary(max_size=400))
+@settings(max_examples=1500, deadline=None)
+def test_any_bytes_are_survived(data):
+    ep = ENDPOINT
+    before = ep.counters.rx_datagrams
+    ep.handle_datagram(data)
+    assert ep.counters.rx_datagrams == before + 1
+    assert ep.counters.rx_handler_errors == 0
+
+
+ENDPOINT = make_endpoint(1)
+
+
+def test_fuzz_over_real_udp_then_fly():
+    sim = Sim("--listen", "udpin:127.0.0.1:0", "--start", "airborne", "--sensing", "perfect")
+    c = Client(sim.port)
+    try:
+        c.hello()
+        rng = np.random.default_rng(9)
+        sock = c.conn.port
+        addr = ("127.0.0.1", sim.port)
+        for i in range(3000):
+            frames = valid_frames(rng, target_system=3)
+            sock.sendto(mutate(rng, frames[i % len(frames)]), addr)
+        c.drain(0.3)
+        c.step(thrust16=0)
+        for _ in range(60):  # lockstep: SYS_STATUS falls due at 2 Hz of sim time
+            c.setpoint(thrust16=40621)
+        status = c.wait("SYS_STATUS", 5.0)
+        assert status is not None
+        assert status.errors_comm > 2000
+        assert sim.proc.poll() is None
+    finally:
+        c.close()
+        assert sim.stop() == 0
