@@ -1,0 +1,399 @@
+"""MAVLink 2 (common dialect) over any transport: frames in and out, statistics, tlog, TIMESYNC.
+
+``open_link(url, ...)`` parses the URL, picks the transport class from ``LINK_REGISTRY`` by scheme
+and wraps it in a ``MavlinkLink``. The link sends only what it is asked to (it never repeats a
+setpoint on its own); ``service()`` sends the 1 Hz ground-station HEARTBEAT and periodic TIMESYNC
+requests when called. Nothing a peer sends can raise out of ``poll()``: malformed data is counted
+in ``LinkStats.bad_frames`` and dropped.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections import Counter, deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+from gcs.errors import LinkError
+from gcs.link.sitl import SitlOptions, SitlTransport
+from gcs.link.tlog import MAVLINK1_MAGIC, TlogWriter
+from gcs.link.transports import TRANSPORTS, Transport
+from gcs.link.url import parse_link_url
+from protocols.mavlink_dialect import MAVLinkMessage, mavlink, new_codec, reset_parser
+from protocols.setpoint import AttitudeTargetFields
+
+LINK_REGISTRY: Mapping[str, type] = MappingProxyType({**TRANSPORTS, "sitl": SitlTransport})
+"""scheme -> transport class (``from_spec(spec, *, connect_timeout_s, sitl_options)``)."""
+
+GCS_SYSID = 255
+GCS_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
+HEARTBEAT_PERIOD_S = 1.0
+UINT32 = 0xFFFFFFFF
+
+
+@dataclass
+class LinkStats:
+    """What went through the link. ``frames_in`` counts every well-formed frame received (all of them
+    are in the tlog); ``foreign_frames`` is the part of them addressed to or coming from another
+    system, dropped by ``poll``; ``bad_frames`` counts malformed pieces (bad CRC, unknown id,
+    truncated frame, non-MAVLink bytes), dropped."""
+
+    frames_in: int = 0
+    frames_out: int = 0
+    bad_frames: int = 0
+    foreign_frames: int = 0
+    bytes_in: int = 0
+    bytes_out: int = 0
+    datagrams_in: int = 0  # datagrams or stream chunks
+    mavlink1_frames: int = 0
+    types_in: Counter[str] = field(default_factory=Counter)
+    types_out: Counter[str] = field(default_factory=Counter)
+    lost_by_sender: dict[tuple[int, int], int] = field(default_factory=dict)  # (sysid, compid) -> frames
+
+    @property
+    def frames_lost(self) -> int:
+        """Frames missing in the senders' MAVLink sequence numbers (estimate)."""
+        return sum(self.lost_by_sender.values())
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready copy for telemetry and summary.json."""
+        return {
+            "frames_in": self.frames_in, "frames_out": self.frames_out, "bad_frames": self.bad_frames,
+            "foreign_frames": self.foreign_frames, "bytes_in": self.bytes_in, "bytes_out": self.bytes_out,
+            "datagrams_in": self.datagrams_in, "mavlink1_frames": self.mavlink1_frames,
+            "frames_lost": self.frames_lost, "types_in": dict(sorted(self.types_in.items())),
+            "types_out": dict(sorted(self.types_out.items())),
+            "lost_by_sender": {f"{s}/{c}": n for (s, c), n in sorted(self.lost_by_sender.items())},
+        }
+
+
+@dataclass(frozen=True)
+class TimesyncSample:
+    """One TIMESYNC round trip."""
+
+    rtt_s: float  # round-trip time
+    offset_s: float  # remote clock - local clock, at the middle of the round trip
+    local_time_s: float  # when the reply arrived (local clock)
+
+
+class TimesyncEstimator:
+    """Pure TIMESYNC bookkeeping: ``request(t)`` gives the ts1 to send; ``reply(tc1, ts1, t)`` turns an
+    answer into a sample; the estimates are medians of the last ``window`` samples.
+
+    Protocol (common.xml): we send tc1 = 0, ts1 = our time [ns]; the peer answers tc1 = its time [ns],
+    ts1 echoed. rtt = t_reply - t_request; offset = tc1 - (t_request + t_reply) / 2.
+    """
+
+    def __init__(self, window: int = 32, max_pending: int = 64) -> None:
+        self.window = window
+        self.max_pending = max_pending
+        self._pending: dict[int, float] = {}
+        self._samples: deque[TimesyncSample] = deque(maxlen=window)
+        self._last_ts1 = 0
+        self.requests = 0
+        self.replies = 0
+        self.unmatched = 0  # answers to requests we did not send (or too old)
+
+    def request(self, local_time_s: float) -> int:
+        """Register a request sent at local_time_s; returns its ts1 [ns] (unique, increasing, > 0)."""
+        ts1 = max(round(local_time_s * 1e9), self._last_ts1 + 1, 1)
+        self._last_ts1 = ts1
+        self._pending[ts1] = local_time_s
+        while len(self._pending) > self.max_pending:
+            self._pending.pop(next(iter(self._pending)))
+        self.requests += 1
+        return ts1
+
+    def is_pending(self, ts1: int) -> bool:
+        """True if ts1 is one of our requests still waiting for an answer."""
+        return ts1 in self._pending
+
+    def reply(self, tc1: int, ts1: int, local_time_s: float) -> TimesyncSample | None:
+        """Feed an answer received at local_time_s; None if it matches no request of ours.
+
+        tc1 = 0 is accepted when ts1 matches: a vehicle whose clock is still at 0 (firmware_sim in
+        lockstep before its first step) answers tc1 = 0.
+        """
+        sent = self._pending.pop(ts1, None)
+        if sent is None or local_time_s < sent:
+            self.unmatched += 1
+            return None
+        sample = TimesyncSample(local_time_s - sent, tc1 * 1e-9 - (sent + local_time_s) / 2, local_time_s)
+        self._samples.append(sample)
+        self.replies += 1
+        return sample
+
+    @property
+    def samples(self) -> int:
+        """Samples in the window."""
+        return len(self._samples)
+
+    @property
+    def rtt_s(self) -> float | None:
+        """Median round-trip time [s], None before the first answer."""
+        return statistics.median(s.rtt_s for s in self._samples) if self._samples else None
+
+    @property
+    def offset_s(self) -> float | None:
+        """Median clock offset remote - local [s], None before the first answer."""
+        return statistics.median(s.offset_s for s in self._samples) if self._samples else None
+
+    def report(self) -> dict[str, float | int | None]:
+        """JSON-ready figures for telemetry and the summary."""
+        rtts = [s.rtt_s for s in self._samples]
+        return {
+            "rtt_s": self.rtt_s, "rtt_min_s": min(rtts) if rtts else None, "rtt_max_s": max(rtts) if rtts else None,
+            "offset_s": self.offset_s, "samples": self.samples, "requests": self.requests,
+            "replies": self.replies, "unmatched": self.unmatched,
+        }
+
+
+class MavlinkLink:
+    """MAVLink 2 endpoint of the ground station on one transport. A context manager.
+
+    ``clock`` is the wall clock [s since the Unix epoch] used for the tlog and TIMESYNC; timeouts use
+    ``monotonic``.
+    """
+
+    def __init__(
+        self,
+        transport: Transport,
+        tlog: TlogWriter | None = None,
+        clock: Callable[[], float] = time.time,
+        sysid: int = GCS_SYSID,
+        compid: int = GCS_COMPID,
+        *,
+        monotonic: Callable[[], float] = time.monotonic,
+        timesync_period_s: float = 1.0,
+    ) -> None:
+        self.transport = transport
+        self.tlog = tlog
+        self.clock = clock
+        self.monotonic = monotonic
+        self.sysid, self.compid = sysid, compid
+        self._tx = new_codec(sysid, compid)
+        self._rx = new_codec(sysid, compid)
+        self.stats = LinkStats()
+        self.timesync = TimesyncEstimator()
+        self.timesync_period_s = timesync_period_s
+        self.vehicle: tuple[int, int] | None = None  # (sysid, compid) once a vehicle heartbeat arrived
+        self._last_seq: dict[tuple[int, int], int] = {}
+        self._next_heartbeat = -1e18
+        self._next_timesync = -1e18
+        self._closed = False
+
+    # ---- out ------------------------------------------------------------------------------------
+    def describe(self) -> str:
+        """The transport's description (names the URL)."""
+        return self.transport.describe()
+
+    def send(self, msg: MAVLinkMessage) -> bytes:
+        """Encode (MAVLink 2, our sysid/compid, next sequence number), send, log; returns the frame."""
+        buf = bytes(msg.pack(self._tx))
+        self._tx.seq = (self._tx.seq + 1) % 256
+        self.transport.send(buf)
+        if self.tlog is not None:
+            self.tlog.write(buf, int(self.clock() * 1e6))
+        st = self.stats
+        st.frames_out += 1
+        st.bytes_out += len(buf)
+        st.types_out[msg.get_type()] += 1
+        return buf
+
+    def send_heartbeat(self) -> bytes:
+        """The ground station's HEARTBEAT (type GCS)."""
+        self._next_heartbeat = self.monotonic() + HEARTBEAT_PERIOD_S
+        return self.send(self._tx.heartbeat_encode(
+            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE))
+
+    def send_attitude_target(
+        self, fields: AttitudeTargetFields, time_boot_ms: int, target: tuple[int, int] | None = None
+    ) -> bytes:
+        """SET_ATTITUDE_TARGET from protocols.setpoint fields to ``target`` (default: the vehicle)."""
+        dest = target or self.vehicle
+        if dest is None:
+            raise LinkError(f"no vehicle on {self.describe()} yet: call wait_heartbeat() before sending setpoints")
+        msg = self._tx.set_attitude_target_encode(
+            int(time_boot_ms) & UINT32, dest[0], dest[1], fields.type_mask, list(fields.q_wxyz_ned),
+            0.0, 0.0, float(fields.body_yaw_rate_rad_s), float(fields.thrust01),
+        )
+        return self.send(msg)
+
+    def send_timesync(self) -> int:
+        """A TIMESYNC request (tc1 = 0, ts1 = now in ns); the answer is folded in by poll(). Returns ts1."""
+        self._next_timesync = self.monotonic() + self.timesync_period_s
+        ts1 = self.timesync.request(self.clock())
+        self.send(self._tx.timesync_encode(0, ts1))
+        return ts1
+
+    def service(self) -> None:
+        """Send the 1 Hz HEARTBEAT and the periodic TIMESYNC request if they are due. Call it often."""
+        now = self.monotonic()
+        if now >= self._next_heartbeat:
+            self.send_heartbeat()
+        if self.timesync_period_s > 0 and now >= self._next_timesync:
+            self.send_timesync()
+
+    # ---- in -------------------------------------------------------------------------------------
+    def poll(self, timeout_s: float) -> list[MAVLinkMessage]:
+        """Wait up to timeout_s; return the well-formed messages for us (never raises on bad data)."""
+        chunks = self.transport.recv(timeout_s)
+        out: list[MAVLinkMessage] = []
+        for chunk in chunks:
+            self.stats.bytes_in += len(chunk)
+            self.stats.datagrams_in += 1
+            for msg in self._parse(chunk):
+                if self._accept(msg):
+                    out.append(msg)
+        return out
+
+    def _parse(self, chunk: bytes) -> list[MAVLinkMessage]:
+        """Frames in one datagram (parsed on its own) or one stream chunk (parser state kept)."""
+        rx = self._rx
+        if self.transport.stream:
+            return self._parse_some(chunk)
+        if not chunk:
+            self.stats.bad_frames += 1
+            return []
+        msgs: list[MAVLinkMessage] = []
+        data = bytes(chunk)
+        for _ in range(len(data)):  # resynchronise after a truncated frame, at most once per byte
+            reset_parser(rx)
+            msgs += self._parse_some(data)
+            rest = bytes(rx.buf[rx.buf_index :])
+            if not rest:
+                break
+            self.stats.bad_frames += 1  # a frame cut short: skip its first byte, look for the next magic
+            nxt = min((i for i in (rest.find(b"\xfd", 1), rest.find(b"\xfe", 1)) if i > 0), default=-1)
+            if nxt < 0:
+                break
+            data = rest[nxt:]
+        reset_parser(rx)
+        return msgs
+
+    def _parse_some(self, data: bytes) -> list[MAVLinkMessage]:
+        try:
+            got = self._rx.parse_buffer(data) or []
+        except Exception:  # pymavlink can still raise on some malformed frames; count and drop
+            self.stats.bad_frames += 1
+            reset_parser(self._rx)
+            return []
+        good = []
+        for m in got:
+            if m.get_type() == "BAD_DATA":
+                self.stats.bad_frames += 1
+            else:
+                good.append(m)
+        return good
+
+    def _accept(self, msg: MAVLinkMessage) -> bool:
+        st = self.stats
+        raw = bytes(msg.get_msgbuf())
+        st.frames_in += 1
+        st.types_in[msg.get_type()] += 1
+        if raw and raw[0] == MAVLINK1_MAGIC:
+            st.mavlink1_frames += 1
+        if self.tlog is not None:
+            self.tlog.write(raw, int(self.clock() * 1e6))
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        last = self._last_seq.get(src)
+        seq = msg.get_seq()
+        if last is not None and seq != last:
+            st.lost_by_sender[src] = st.lost_by_sender.get(src, 0) + ((seq - last - 1) & 0xFF)
+        elif last is None:
+            st.lost_by_sender.setdefault(src, 0)
+        self._last_seq[src] = seq
+        target = getattr(msg, "target_system", 0)
+        if (
+            target not in (0, self.sysid)
+            or src == (self.sysid, self.compid)
+            or (self.vehicle is not None and src[0] not in (self.vehicle[0], self.sysid))
+        ):
+            st.foreign_frames += 1
+            return False
+        if msg.get_type() == "TIMESYNC" and (msg.tc1 != 0 or self.timesync.is_pending(msg.ts1)):
+            self.timesync.reply(msg.tc1, msg.ts1, self.clock())
+        return True
+
+    def wait_heartbeat(self, timeout_s: float = 5.0) -> tuple[int, int]:
+        """Send HEARTBEATs (1 Hz) until a vehicle's HEARTBEAT arrives; returns its (sysid, compid).
+
+        LinkError within timeout_s otherwise, saying whether nothing came back at all, or bytes that
+        were not MAVLink 2, or MAVLink without a vehicle heartbeat.
+        """
+        deadline = self.monotonic() + timeout_s
+        while True:
+            now = self.monotonic()
+            if now >= self._next_heartbeat:
+                self.send_heartbeat()
+            if now >= deadline:
+                raise self._no_heartbeat_error(timeout_s)
+            for msg in self.poll(min(0.1, deadline - now)):
+                src = (msg.get_srcSystem(), msg.get_srcComponent())
+                if msg.get_type() == "HEARTBEAT" and msg.type != mavlink.MAV_TYPE_GCS:
+                    self.vehicle = src
+                    return src
+
+    def _no_heartbeat_error(self, timeout_s: float) -> LinkError:
+        st, where = self.stats, self.describe()
+        if st.frames_in == 0 and st.bytes_in > 0:
+            return LinkError(
+                f"the peer at {where} sent {st.bytes_in} bytes in {st.datagrams_in} packets but not one valid "
+                f"MAVLink frame within {timeout_s:g} s: it does not speak MAVLink 2 (wrong port or device?)"
+            )
+        if st.frames_in > 0:
+            seen = ", ".join(sorted(st.types_in)) or "nothing"
+            return LinkError(
+                f"MAVLink from {where} but no vehicle HEARTBEAT within {timeout_s:g} s (got {seen}); "
+                "is a vehicle (not another ground station) on this link?"
+            )
+        why = getattr(self.transport, "last_error", None)
+        return LinkError(
+            f"no MAVLink heartbeat from {where} within {timeout_s:g} s; is the vehicle on and the URL right?"
+            + (f" ({why})" if why else "")
+        )
+
+    # ---- life -----------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Close the transport (stops a sitl child) and the tlog. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.transport.close()
+        finally:
+            if self.tlog is not None:
+                self.tlog.close()
+
+    def __enter__(self) -> MavlinkLink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open_link(
+    url: str = "sitl",
+    tlog_path: str | Path | None = None,
+    clock: Callable[[], float] = time.time,
+    sitl_options: SitlOptions | None = None,
+    *,
+    connect_timeout_s: float = 5.0,
+    sysid: int = GCS_SYSID,
+    compid: int = GCS_COMPID,
+) -> MavlinkLink:
+    """Parse ``url``, open its transport from ``LINK_REGISTRY`` and return the MavlinkLink (no handshake:
+    call ``wait_heartbeat()`` next). ``tlog_path``: write every frame in and out there."""
+    spec = parse_link_url(url)
+    transport = LINK_REGISTRY[spec.scheme].from_spec(
+        spec, connect_timeout_s=connect_timeout_s, sitl_options=sitl_options
+    )
+    try:
+        tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+    except BaseException:
+        transport.close()
+        raise
+    return MavlinkLink(transport, tlog, clock, sysid, compid)
