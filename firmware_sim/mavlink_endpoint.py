@@ -313,9 +313,12 @@ class Endpoint:
         n = 0
         if ready:
             while n < 10000:
+                peer = self.link.peer
                 got = self.link.recv()
                 if got is None:
                     break
+                if self.link.peer != peer:  # a new ground station: greet it at once
+                    self._send_heartbeat()
                 self.handle_datagram(got[0])
                 n += 1
         return n
