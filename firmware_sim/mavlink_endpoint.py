@@ -338,10 +338,12 @@ class Endpoint:
         """Serve until ``stop`` is set (by a signal handler)."""
         if self.mode == "lockstep":
             self._send_heartbeat()
+        last_flush = self.clock.wall_s()
         while not self.stop:
             self.run_once()
-            if self.truth_log is not None and self.counters.rx_datagrams % 512 == 0:
-                self.truth_log.flush()
+            if self.truth_log is not None and self.clock.wall_s() - last_flush > 1.0:
+                self.truth_log.flush()  # readable while the flight goes on
+                last_flush = self.clock.wall_s()
 
 
 def _param_name(raw: object) -> str:

@@ -219,3 +219,36 @@ def test_port_in_use_is_a_user_error():
         assert len(r.stderr.strip().splitlines()) == 1
     finally:
         s.close()
+
+
+def test_realtime_watchdog_seen_from_the_ground_station():
+    """Stop sending while flying: HEARTBEAT goes CRITICAL (level out) then EMERGENCY (locked), in sim time."""
+    sim = Sim("--listen", "udpin:127.0.0.1:0", "--mode", "realtime", "--speed", "4", "--start", "airborne",
+              "--start-position", "0,0,1", "--sensing", "perfect")
+    c = Client(sim.port)
+    try:
+        c.hello()
+        c.setpoint(thrust16=0)
+        for _ in range(40):  # 0.4 s wall = 1.6 s sim of hover setpoints
+            c.setpoint(thrust16=HOVER16)
+            c.drain(0.01)
+        assert c.wait("HEARTBEAT", 1.0).system_status == ML.MAV_STATE_ACTIVE
+        t0 = time.monotonic()
+        states = []
+        while time.monotonic() - t0 < 1.5:  # 6 s sim without setpoints
+            m = c.wait(("HEARTBEAT", "LOCAL_POSITION_NED"), 0.5)
+            if m is not None and m.get_type() == "HEARTBEAT":
+                states.append(m.system_status)
+        assert ML.MAV_STATE_EMERGENCY in states
+        assert states[-1] == ML.MAV_STATE_EMERGENCY
+        lp = c.wait("LOCAL_POSITION_NED")
+        assert lp.z == pytest.approx(0.0, abs=1e-6)  # motors off: it fell to the floor
+        c.setpoint(thrust16=0)
+        c.setpoint(thrust16=HOVER16)  # ignored until reboot
+        c.drain(0.3)
+        assert c.wait("HEARTBEAT", 1.0).system_status == ML.MAV_STATE_EMERGENCY
+        assert c.command(ML.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1).result == ML.MAV_RESULT_ACCEPTED
+        assert c.wait("HEARTBEAT", 1.0).system_status == ML.MAV_STATE_STANDBY
+    finally:
+        c.close()
+        assert sim.stop() == 0
