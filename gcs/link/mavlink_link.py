@@ -283,7 +283,9 @@ class MavlinkLink:
             return []
         good = []
         for m in got:
-            if m.get_type() == "BAD_DATA":
+            # BAD_DATA: bad CRC, bad prefix, bad flags; MAVLink_unknown: an id outside the common dialect,
+            # whose CRC cannot be checked (a corrupted id lands there)
+            if m.get_type() == "BAD_DATA" or isinstance(m, mavlink.MAVLink_unknown):
                 self.stats.bad_frames += 1
             else:
                 good.append(m)
