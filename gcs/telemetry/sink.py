@@ -1,0 +1,44 @@
+"""What the flight loop holds: a list of sinks, each taking the loop's samples without blocking it."""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
+
+
+@runtime_checkable
+class TelemetrySink(Protocol):
+    """A consumer of the loop's samples. Every call must return in microseconds, never block."""
+
+    def publish_tick(self, sample: TickSample) -> None:
+        """One loop tick."""
+        ...
+
+    def publish_event(self, event: FlightEvent) -> None:
+        """A phase change, warning or failure."""
+        ...
+
+    def publish_link(self, link: LinkSample) -> None:
+        """Link statistics (about 1 Hz)."""
+        ...
+
+    def close(self) -> None:
+        """Flush what is queued (bounded time) and release the resources; idempotent."""
+        ...
+
+
+class NullSink:
+    """A sink that drops everything (telemetry off)."""
+
+    def publish_tick(self, sample: TickSample) -> None:
+        """Ignore the tick."""
+
+    def publish_event(self, event: FlightEvent) -> None:
+        """Ignore the event."""
+
+    def publish_link(self, link: LinkSample) -> None:
+        """Ignore the link sample."""
+
+    def close(self) -> None:
+        """Nothing to release."""

@@ -1,0 +1,396 @@
+"""The telemetry bus contract: Zenoh key expressions and payload schemas (docs/telemetry.md).
+
+Pure: no zenoh import. Anyone can subscribe from another language with this file's tables.
+
+Keys, per vehicle (``<vid>`` matches ``[A-Za-z0-9_-]{1,32}``)::
+
+    flatgcs/v1/<vid>/tick     binary, one per loop tick (schema id 1, fixed little-endian struct)
+    flatgcs/v1/<vid>/event    JSON, phase changes, warnings, failures
+    flatgcs/v1/<vid>/link     JSON, link statistics (about 1 Hz)
+    flatgcs/v1/<vid>/flight   JSON, the flight description (once at start, and on query)
+
+Every payload carries the schema version. Binary payloads start with a 4-byte header
+``b"FG" + version (u8) + schema id (u8)``; JSON payloads have ``"schema"`` and ``"version"`` keys.
+A decoder that meets anything else raises BusDecodeError (a ValueError) with a one-line reason.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import struct
+from dataclasses import dataclass
+from typing import Any
+
+SCHEMA_VERSION = 1
+KEY_ROOT = "flatgcs/v1"
+KEY_ALL = KEY_ROOT + "/**"
+KINDS = ("tick", "event", "link", "flight")
+MAGIC = b"FG"
+SCHEMA_ID_TICK = 1
+VEHICLE_ID_RE = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
+
+Vec3 = tuple[float, float, float]
+Bool3 = tuple[bool, bool, bool]
+
+
+class BusDecodeError(ValueError):
+    """A payload that is not a valid message of this schema version."""
+
+
+def check_vehicle_id(vehicle_id: str) -> str:
+    """Return vehicle_id if it is a valid single key chunk, else raise ValueError."""
+    if not isinstance(vehicle_id, str) or not VEHICLE_ID_RE.match(vehicle_id):
+        raise ValueError(f"vehicle id {vehicle_id!r} must be 1-32 characters of A-Z a-z 0-9 _ -")
+    return vehicle_id
+
+
+def key(vehicle_id: str, kind: str) -> str:
+    """Key expression of one stream: ``flatgcs/v1/<vid>/<kind>``."""
+    if kind not in KINDS:
+        raise ValueError(f"kind {kind!r} is not one of {KINDS}")
+    return f"{KEY_ROOT}/{check_vehicle_id(vehicle_id)}/{kind}"
+
+
+def parse_key(key_expr: str) -> tuple[str, str]:
+    """``flatgcs/v1/<vid>/<kind>`` -> (vid, kind); BusDecodeError for any other key."""
+    parts = str(key_expr).split("/")
+    if len(parts) != 4 or "/".join(parts[:2]) != KEY_ROOT or parts[3] not in KINDS:
+        raise BusDecodeError(f"key {key_expr!r} is not {KEY_ROOT}/<vehicle>/<{'|'.join(KINDS)}>")
+    if not VEHICLE_ID_RE.match(parts[2]):
+        raise BusDecodeError(f"key {key_expr!r} has an invalid vehicle id")
+    return parts[2], parts[3]
+
+
+# --- tick: fixed little-endian struct -------------------------------------------------------------
+# Field table (also in docs/telemetry.md). f8 = float64, u4 = uint32, u2 = uint16, u1 = uint8,
+# NsS = UTF-8 string NUL-padded to N bytes.
+TICK_FIELDS: tuple[tuple[str, str], ...] = (
+    ("magic", "2s"),
+    ("version", "B"),
+    ("schema_id", "B"),
+    ("tick", "I"),
+    ("t_s", "d"),
+    ("vehicle_time_s", "d"),
+    ("p_W", "3d"),
+    ("v_W", "3d"),
+    ("roll", "d"),
+    ("pitch", "d"),
+    ("yaw", "d"),
+    ("p_ref_W", "3d"),
+    ("v_ref_W", "3d"),
+    ("a_ref_W", "3d"),
+    ("eps_ref", "d"),
+    ("roll_r", "d"),
+    ("pitch_r", "d"),
+    ("yaw_rate_r", "d"),
+    ("thrust_m_s2", "d"),
+    ("u", "3d"),
+    ("lam", "3d"),
+    ("jitter_s", "d"),
+    ("compute_s", "d"),
+    ("thrust16", "H"),
+    ("saturated", "B"),  # bit 0 = x, bit 1 = y, bit 2 = z
+    ("phase", "12s"),
+    ("fault", "32s"),  # empty = no fault
+)
+TICK_STRUCT = struct.Struct("<" + "".join(f for _, f in TICK_FIELDS))
+TICK_SIZE = TICK_STRUCT.size  # 319 bytes
+_PHASE_LEN = 12
+_FAULT_LEN = 32
+
+
+@dataclass(frozen=True, slots=True)
+class TickMessage:
+    """A decoded tick: the same fields and meaning as gcs.runtime.sample.TickSample."""
+
+    tick: int
+    t_s: float
+    vehicle_time_s: float
+    phase: str
+    p_W: Vec3
+    v_W: Vec3
+    roll: float
+    pitch: float
+    yaw: float
+    p_ref_W: Vec3
+    v_ref_W: Vec3
+    a_ref_W: Vec3
+    eps_ref: float
+    roll_r: float
+    pitch_r: float
+    yaw_rate_r: float
+    thrust_m_s2: float
+    thrust16: int
+    u: Vec3
+    lam: Vec3
+    saturated: Bool3
+    fault: str | None
+    jitter_s: float
+    compute_s: float
+
+
+def _fixed_str(value: str, size: int, name: str) -> bytes:
+    raw = value.encode("utf-8")
+    if len(raw) > size:
+        raise ValueError(f"{name} {value!r} is longer than {size} bytes; the tick schema has no room for it")
+    return raw
+
+
+def encode_tick(s: Any) -> bytes:
+    """TickSample (or TickMessage) -> the 316-byte tick payload. ValueError if a field does not fit."""
+    sat = s.saturated
+    bits = (1 if sat[0] else 0) | (2 if sat[1] else 0) | (4 if sat[2] else 0)
+    try:
+        return TICK_STRUCT.pack(
+            MAGIC, SCHEMA_VERSION, SCHEMA_ID_TICK, s.tick, s.t_s, s.vehicle_time_s,
+            *s.p_W, *s.v_W, s.roll, s.pitch, s.yaw, *s.p_ref_W, *s.v_ref_W, *s.a_ref_W, s.eps_ref,
+            s.roll_r, s.pitch_r, s.yaw_rate_r, s.thrust_m_s2, *s.u, *s.lam, s.jitter_s, s.compute_s,
+            s.thrust16, bits, _fixed_str(s.phase, _PHASE_LEN, "phase"), _fixed_str(s.fault or "", _FAULT_LEN, "fault"),
+        )
+    except struct.error as exc:
+        raise ValueError(f"tick {getattr(s, 'tick', '?')} does not fit the tick schema: {exc}") from None
+
+
+def _check_header(payload: bytes, schema_id: int) -> None:
+    if len(payload) < 4:
+        raise BusDecodeError(f"payload of {len(payload)} bytes is too short for a bus header")
+    if payload[:2] != MAGIC:
+        raise BusDecodeError(f"payload starts with {bytes(payload[:2])!r}, not the bus magic {MAGIC!r}")
+    if payload[2] != SCHEMA_VERSION:
+        raise BusDecodeError(f"schema version {payload[2]} is not the supported version {SCHEMA_VERSION}")
+    if payload[3] != schema_id:
+        raise BusDecodeError(f"schema id {payload[3]} is not {schema_id}")
+
+
+def _str_field(raw: bytes, name: str) -> str:
+    try:
+        return raw.rstrip(b"\x00").decode("utf-8")
+    except UnicodeDecodeError:
+        raise BusDecodeError(f"tick field {name} is not UTF-8") from None
+
+
+def decode_tick(payload: bytes | bytearray | memoryview) -> TickMessage:
+    """The tick payload -> TickMessage; BusDecodeError (ValueError) for anything else."""
+    payload = bytes(payload)
+    _check_header(payload, SCHEMA_ID_TICK)
+    if len(payload) != TICK_SIZE:
+        raise BusDecodeError(f"tick payload has {len(payload)} bytes, schema {SCHEMA_VERSION} has {TICK_SIZE}")
+    f = TICK_STRUCT.unpack(payload)
+    fault = _str_field(f[40], "fault")
+    return TickMessage(
+        tick=f[3], t_s=f[4], vehicle_time_s=f[5], phase=_str_field(f[39], "phase"),
+        p_W=f[6:9], v_W=f[9:12], roll=f[12], pitch=f[13], yaw=f[14],
+        p_ref_W=f[15:18], v_ref_W=f[18:21], a_ref_W=f[21:24], eps_ref=f[24],
+        roll_r=f[25], pitch_r=f[26], yaw_rate_r=f[27], thrust_m_s2=f[28], thrust16=f[37],
+        u=f[29:32], lam=f[32:35], saturated=(bool(f[38] & 1), bool(f[38] & 2), bool(f[38] & 4)),
+        fault=fault or None, jitter_s=f[35], compute_s=f[36],
+    )
+
+
+# --- JSON messages: event, link, flight ------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class EventMessage:
+    """Same fields as gcs.runtime.sample.FlightEvent."""
+
+    t_s: float
+    kind: str
+    message: str
+
+
+@dataclass(frozen=True, slots=True)
+class LinkMessage:
+    """Same fields as gcs.runtime.sample.LinkSample."""
+
+    t_s: float
+    frames_in: int
+    frames_out: int
+    frames_lost: int
+    bad_frames: int
+    rtt_s: float | None
+    clock_offset_s: float | None
+    signing: bool
+
+
+@dataclass(frozen=True)
+class FlightDescription:
+    """What a dashboard needs once per flight to draw the scene and the limit lines (world z-up, SI)."""
+
+    vehicle_id: str
+    mission: str
+    rate_hz: float  # Hz, loop rate
+    waypoints_W: tuple[Vec3, ...]  # m
+    waypoint_times_s: tuple[float, ...]  # s
+    plan_t_s: tuple[float, ...]  # s, plan sample times
+    plan_p_W: tuple[Vec3, ...]  # m, plan positions at plan_t_s
+    eps_d: float  # rad, reference angle limit (29)
+    eps_c: float  # rad, angle-input limit (34)
+    U: Vec3  # m/s^2, virtual-input bounds (39)
+    thrust_limit_m_s2: float  # T_limit (4)
+    delta_g_m_s2: float  # thrust band of the reference (30)
+    g: float  # m/s^2
+    anchors_W: tuple[Vec3, ...] = ()  # m, Loco anchors (empty if unknown)
+    room_min_W: Vec3 | None = None  # m, room box corners (None: derived from the anchors)
+    room_max_W: Vec3 | None = None
+
+
+_JSON_SCHEMAS = {"event": "flatgcs.event", "link": "flatgcs.link", "flight": "flatgcs.flight"}
+
+
+def _dumps(kind: str, body: dict[str, Any]) -> bytes:
+    return json.dumps({"schema": _JSON_SCHEMAS[kind], "version": SCHEMA_VERSION, **body},
+                      separators=(",", ":"), allow_nan=True).encode("utf-8")
+
+
+def _loads(kind: str, payload: bytes | bytearray | memoryview) -> dict[str, Any]:
+    try:
+        data = json.loads(bytes(payload).decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise BusDecodeError(f"{kind} payload is not UTF-8 JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise BusDecodeError(f"{kind} payload is a JSON {type(data).__name__}, not an object")
+    if data.get("schema") != _JSON_SCHEMAS[kind]:
+        raise BusDecodeError(f"{kind} payload has schema {data.get('schema')!r}, not {_JSON_SCHEMAS[kind]!r}")
+    if data.get("version") != SCHEMA_VERSION:
+        raise BusDecodeError(f"{kind} payload has version {data.get('version')!r}, not {SCHEMA_VERSION}")
+    return data
+
+
+def _num(data: dict[str, Any], name: str, kind: str, *, optional: bool = False) -> float | None:
+    v = data.get(name)
+    if v is None and optional:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise BusDecodeError(f"{kind} field {name!r} = {v!r} is not a number")
+    return float(v)
+
+
+def _int(data: dict[str, Any], name: str, kind: str) -> int:
+    v = data.get(name)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise BusDecodeError(f"{kind} field {name!r} = {v!r} is not an integer")
+    return v
+
+
+def _str(data: dict[str, Any], name: str, kind: str) -> str:
+    v = data.get(name)
+    if not isinstance(v, str):
+        raise BusDecodeError(f"{kind} field {name!r} = {v!r} is not a string")
+    return v
+
+
+def _vecs(data: dict[str, Any], name: str, kind: str, width: int | None = 3) -> tuple:
+    v = data.get(name)
+    if not isinstance(v, list):
+        raise BusDecodeError(f"{kind} field {name!r} is not a list")
+    try:
+        if width is None:
+            return tuple(float(x) for x in v)
+        rows = tuple(tuple(float(x) for x in row) for row in v)
+    except (TypeError, ValueError):
+        raise BusDecodeError(f"{kind} field {name!r} has a non-numeric entry") from None
+    if any(len(r) != width for r in rows):
+        raise BusDecodeError(f"{kind} field {name!r} rows must have {width} numbers")
+    return rows
+
+
+def encode_event(e: Any) -> bytes:
+    """FlightEvent -> JSON payload."""
+    return _dumps("event", {"t_s": float(e.t_s), "kind": str(e.kind), "message": str(e.message)})
+
+
+def decode_event(payload: bytes | bytearray | memoryview) -> EventMessage:
+    """JSON payload -> EventMessage; BusDecodeError on anything else."""
+    d = _loads("event", payload)
+    return EventMessage(t_s=_num(d, "t_s", "event"), kind=_str(d, "kind", "event"), message=_str(d, "message", "event"))
+
+
+def encode_link(s: Any) -> bytes:
+    """LinkSample -> JSON payload (rtt_s and clock_offset_s may be null)."""
+    return _dumps("link", {
+        "t_s": float(s.t_s), "frames_in": int(s.frames_in), "frames_out": int(s.frames_out),
+        "frames_lost": int(s.frames_lost), "bad_frames": int(s.bad_frames),
+        "rtt_s": None if s.rtt_s is None else float(s.rtt_s),
+        "clock_offset_s": None if s.clock_offset_s is None else float(s.clock_offset_s),
+        "signing": bool(s.signing),
+    })
+
+
+def decode_link(payload: bytes | bytearray | memoryview) -> LinkMessage:
+    """JSON payload -> LinkMessage; BusDecodeError on anything else."""
+    d = _loads("link", payload)
+    signing = d.get("signing")
+    if not isinstance(signing, bool):
+        raise BusDecodeError(f"link field 'signing' = {signing!r} is not a boolean")
+    return LinkMessage(
+        t_s=_num(d, "t_s", "link"), frames_in=_int(d, "frames_in", "link"), frames_out=_int(d, "frames_out", "link"),
+        frames_lost=_int(d, "frames_lost", "link"), bad_frames=_int(d, "bad_frames", "link"),
+        rtt_s=_num(d, "rtt_s", "link", optional=True), clock_offset_s=_num(d, "clock_offset_s", "link", optional=True),
+        signing=signing,
+    )
+
+
+def encode_flight(f: FlightDescription) -> bytes:
+    """FlightDescription -> JSON payload."""
+    check_vehicle_id(f.vehicle_id)
+    return _dumps("flight", {
+        "vehicle_id": f.vehicle_id, "mission": f.mission, "rate_hz": float(f.rate_hz),
+        "waypoints_W": [list(map(float, w)) for w in f.waypoints_W],
+        "waypoint_times_s": [float(t) for t in f.waypoint_times_s],
+        "plan_t_s": [float(t) for t in f.plan_t_s],
+        "plan_p_W": [list(map(float, p)) for p in f.plan_p_W],
+        "eps_d": float(f.eps_d), "eps_c": float(f.eps_c), "U": [float(u) for u in f.U],
+        "thrust_limit_m_s2": float(f.thrust_limit_m_s2), "delta_g_m_s2": float(f.delta_g_m_s2), "g": float(f.g),
+        "anchors_W": [list(map(float, a)) for a in f.anchors_W],
+        "room_min_W": None if f.room_min_W is None else list(map(float, f.room_min_W)),
+        "room_max_W": None if f.room_max_W is None else list(map(float, f.room_max_W)),
+    })
+
+
+def decode_flight(payload: bytes | bytearray | memoryview) -> FlightDescription:
+    """JSON payload -> FlightDescription; BusDecodeError on anything else."""
+    d = _loads("flight", payload)
+    k = "flight"
+    vid = _str(d, "vehicle_id", k)
+    if not VEHICLE_ID_RE.match(vid):
+        raise BusDecodeError(f"flight field 'vehicle_id' = {vid!r} is not a valid vehicle id")
+    U = _vecs(d, "U", k, None)
+    if len(U) != 3:
+        raise BusDecodeError("flight field 'U' must have 3 numbers")
+    plan_t = _vecs(d, "plan_t_s", k, None)
+    plan_p = _vecs(d, "plan_p_W", k)
+    if len(plan_t) != len(plan_p):
+        raise BusDecodeError(f"flight has {len(plan_t)} plan times but {len(plan_p)} plan positions")
+    room = []
+    for name in ("room_min_W", "room_max_W"):
+        r = d.get(name)
+        room.append(None if r is None else _vecs({name: [r]}, name, k)[0])
+    return FlightDescription(
+        vehicle_id=vid, mission=_str(d, "mission", k), rate_hz=_num(d, "rate_hz", k),
+        waypoints_W=_vecs(d, "waypoints_W", k), waypoint_times_s=_vecs(d, "waypoint_times_s", k, None),
+        plan_t_s=plan_t, plan_p_W=plan_p, eps_d=_num(d, "eps_d", k), eps_c=_num(d, "eps_c", k), U=U,
+        thrust_limit_m_s2=_num(d, "thrust_limit_m_s2", k), delta_g_m_s2=_num(d, "delta_g_m_s2", k),
+        g=_num(d, "g", k), anchors_W=_vecs(d, "anchors_W", k), room_min_W=room[0], room_max_W=room[1],
+    )
+
+
+BusValue = TickMessage | EventMessage | LinkMessage | FlightDescription
+
+
+def decode(kind: str, payload: bytes | bytearray | memoryview) -> BusValue:
+    """Decode a payload of the given stream kind; BusDecodeError for garbage or an unknown kind."""
+    if kind == "tick":
+        return decode_tick(payload)
+    if kind == "event":
+        return decode_event(payload)
+    if kind == "link":
+        return decode_link(payload)
+    if kind == "flight":
+        return decode_flight(payload)
+    raise BusDecodeError(f"unknown stream kind {kind!r}")
+
+
+def finite_or_nan(x: float | None) -> float:
+    """None -> NaN (for plotting optional link figures)."""
+    return math.nan if x is None else float(x)
