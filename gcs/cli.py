@@ -30,6 +30,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0 if result.ok else 2
 
 
+def cmd_fly(args: argparse.Namespace) -> int:
+    """`gcs fly MISSION`: plan, connect, fly at the fixed rate, write the flight folder."""
+    from gcs.runtime.fly import FlyRequest, fly
+
+    request = FlyRequest(
+        mission_path=args.mission, link_url=args.link, out_dir=args.out, seed=args.seed,
+        sensing="perfect" if args.perfect_sensing else "loco", realtime=args.realtime,
+        lockstep=args.lockstep,
+    )
+    return fly(request, progress=lambda line: print(line, flush=True))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gcs", description="Flat-trajectory ground station for nano quadcopters")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -38,6 +50,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="write the plan as JSON (docs/plan-file.md)")
     p.add_argument("--mode", choices=("certified", "sampled"), default=None, help="override spline.constraint_mode")
     p.set_defaults(func=cmd_plan)
+    f = sub.add_parser("fly", help="plan and fly a mission with the saturated tracker (default: the emulator)")
+    f.add_argument("mission", type=Path, help="mission file (YAML, docs/mission-file.md)")
+    f.add_argument("--link", default=None, help="link URL (default: the mission's link.url; docs/links.md)")
+    f.add_argument("--out", type=Path, default=None, help="flight folder (default flights/<UTC time>-<mission>)")
+    f.add_argument("--seed", type=int, default=0, help="emulator seed (sitl link)")
+    f.add_argument("--perfect-sensing", action="store_true", help="emulator without Loco noise (sitl link)")
+    f.add_argument("--realtime", action="store_true", help="run the emulator in real time instead of lockstep")
+    f.add_argument("--lockstep", action="store_true", default=None,
+                   help="the vehicle at --link is an emulator in lockstep mode")
+    f.set_defaults(func=cmd_fly)
     return parser
 
 

@@ -35,5 +35,6 @@ flight:
 vehicle:
   mass_kg: 0.03166              # project default: reproduces T_limit = 20.18 m/s^2 with the Foerster curve
   start: airborne               # the paper starts in hover at the first waypoint
+  floor_z_m: -1.0               # project choice: the paper's origin is its start hover point; the floor is 1 m below
 link:
   url: sitl                     # the software-in-the-loop emulator

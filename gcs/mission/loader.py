@@ -65,7 +65,7 @@ TRACKER_KEYS = {"rate_hz": True, "eps_c_deg": False, "yaw_rate_deg_s": False, "g
 GAIN_AXES = {"x": True, "y": True, "z": True}
 GAIN_KEYS = {"k1": True, "k2": True}
 FLIGHT_KEYS = {"hover_s": True}
-VEHICLE_KEYS = {"mass_kg": False, "start": False}
+VEHICLE_KEYS = {"mass_kg": False, "start": False, "floor_z_m": False}
 LINK_KEYS = {"url": False}
 
 HINTS = {
@@ -368,15 +368,25 @@ def _vehicle(ck: Checker, node: Node, positions: tuple[Vec3, ...]) -> VehicleSet
     v = ck.mapping(node, "vehicle", VEHICLE_KEYS)
     d = VehicleSettings()
     mass = ck.number(v["mass_kg"], "vehicle.mass_kg", lo=0.0, unit=" kg") if "mass_kg" in v else d.mass_kg
+    floor = ck.number(v["floor_z_m"], "vehicle.floor_z_m", unit=" m") if "floor_z_m" in v else d.floor_z_m
     start = d.start
     if "start" in v:
         start = ck.string(v["start"], "vehicle.start", ("airborne", "floor"))
-        if start == "floor" and not positions[0][2] > 0.0:
+        if start == "floor" and not positions[0][2] > floor:
             ck.fail(
                 v["start"],
                 "vehicle.start",
                 show(v["start"]),
-                f"the first waypoint is on or below the floor (z = {positions[0][2]:g} m)",
-                "lift waypoints.positions_m[0] to z > 0 (e.g. 0.5 m) so the take-off has a target",
+                f"the first waypoint is on or below the floor (z = {positions[0][2]:g} m, floor at {floor:g} m)",
+                f"lift waypoints.positions_m[0] to z > {floor:g} (e.g. {floor + 0.5:g} m) so the take-off has a target",
             )
-    return VehicleSettings(mass_kg=mass, start=start)  # type: ignore[arg-type]
+    low = min(range(len(positions)), key=lambda i: positions[i][2])
+    if start == "airborne" and not positions[low][2] > floor:
+        ck.fail(
+            v.get("floor_z_m", node),
+            "vehicle.floor_z_m",
+            show(v["floor_z_m"]) if "floor_z_m" in v else f"{floor:g}",
+            f"waypoint {low} (z = {positions[low][2]:g} m) is not above the floor",
+            f"set vehicle.floor_z_m below {positions[low][2]:g} (e.g. {positions[low][2] - 1:g}) or raise the waypoint",
+        )
+    return VehicleSettings(mass_kg=mass, start=start, floor_z_m=floor)  # type: ignore[arg-type]

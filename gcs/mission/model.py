@@ -51,6 +51,7 @@ class VehicleSettings:
 
     mass_kg: float = DEFAULT_MASS_KG  # kg, used by the thrust16 curve
     start: StartMode = "airborne"  # airborne at the first waypoint (the paper) or on the floor under it
+    floor_z_m: float = 0.0  # m, world z of the floor under the flight (landing target; emulator's floor)
 
 
 @dataclass(frozen=True)

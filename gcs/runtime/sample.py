@@ -44,6 +44,7 @@ class TickSample:
     # loop timing
     jitter_s: float  # actual send time minus deadline (0 in lockstep)
     compute_s: float  # time spent in reference + tracker + encode this tick
+    thrust16_clamped: bool = False  # T_r fell outside the 16-bit range and was clamped
 
 
 @dataclass(frozen=True, slots=True)

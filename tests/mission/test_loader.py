@@ -86,7 +86,7 @@ def test_paper_file_loads_to_the_paper_values() -> None:
     assert m.rate_hz == 100.0
     assert m.hover_s == 5.0
     assert m.yaw_rate_r == 0.0
-    assert m.vehicle == VehicleSettings(mass_kg=0.03166, start="airborne")
+    assert m.vehicle == VehicleSettings(mass_kg=0.03166, start="airborne", floor_z_m=-1.0)
     assert m.link == LinkSettings(url="sitl")
     assert m.source == str(PAPER)
     assert all(isinstance(v, float) for p in m.waypoints_W for v in p)
@@ -536,7 +536,7 @@ CASES = [
     ),
     (
         "floor-start-on-floor",
-        replace_once(P, "start: airborne", "start: floor"),
+        replace_once(P, "start: airborne               # the paper starts in hover at the first waypoint\n  floor_z_m: -1.0", "start: floor\n  floor_z_m: 0"),
         "vehicle.start",
         "start:",
         ["on or below the floor", "z > 0"],
@@ -750,7 +750,7 @@ DOC_EDITS = [  # the one edit of paper.yaml behind each example in docs/mission-
     ("delta_g_over_g: 0.05", "delta_g_over_g: 0.05\n  delta_g_m_s2: 0.5"),
     ("thrust_limit_m_s2: 20.18", "thrust_limit_m_s2: 10"),
     ("eps_c_deg: 8", "eps_c_deg: 4"),
-    ("start: airborne", "start: floor"),
+    ("start: airborne               # the paper starts in hover at the first waypoint\n  floor_z_m: -1.0", "start: floor\n  floor_z_m: 0"),
     ("schema_version: 1", "schema_version: 2"),
     ("name: paper-table-1", "name: [oops"),
 ]

@@ -1,0 +1,381 @@
+"""The fixed-rate flight loop of `gcs fly`: unlock, (take-off,) track, hover, land, motors off.
+
+One tick: wait for the tick (lockstep: the vehicle's telemetry of the previous step; real time: the
+absolute deadline on the wall clock), check telemetry freshness, compute the command of the current
+phase (tracker, failsafe, unlock or motors off), send it once, record and publish the tick. A command
+is computed fresh for every tick and sent once: nothing stale is ever re-sent.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from gcs.control.tracker import AttitudeThrustCommand, Tracker
+from gcs.errors import LinkError
+from gcs.flatness import angle_bound
+from gcs.runtime.clock import Clock, Deadlines
+from gcs.runtime.profile import FlightProfile, Move, move_duration
+from gcs.runtime.record import FlightFigures
+from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
+from gcs.runtime.vehicle_state import TelemetryState
+from gcs.types import RefSample, VehicleState
+from protocols.setpoint import encode_attitude_target
+
+EXIT_COMPLETED = 0
+EXIT_FAILSAFE = 4
+EXIT_INTERRUPTED = 130
+
+
+class Sink(Protocol):
+    """Where ticks, events and link statistics go besides the summary (Zenoh, Rerun, files)."""
+
+    def publish_tick(self, sample: TickSample) -> None: ...
+    def publish_event(self, event: FlightEvent) -> None: ...
+    def publish_link(self, sample: LinkSample) -> None: ...
+
+
+@dataclass(frozen=True)
+class FlightOptions:
+    """How to fly (the mission gives the rate; the link gives the mode)."""
+
+    rate_hz: float = 100.0
+    lockstep: bool = True
+    start: str = "airborne"  # airborne | floor
+    floor_z_m: float = 0.0  # m, the floor under the flight (landing target)
+    telemetry_timeout_s: float = 0.5  # s: older telemetry -> failsafe
+    unlock_s: float = 0.5  # s of zero-thrust setpoints before flight (thrust lock + preflight window)
+    start_tolerance_m: float = 0.5  # m: the vehicle must be this close to the start point
+    settled_std_m: float = 0.15  # m: position-estimate spread over the unlock window
+    failsafe_thrust_fraction: float = 0.95  # of hover thrust: a slow, level descent
+    failsafe_descent_acc_m_s2: float = 0.4905  # m/s^2 used to time the failsafe descent
+    motors_off_s: float = 0.2  # s of zero-thrust setpoints at the end
+    heartbeat_period_s: float = 1.0
+    timesync_period_s: float = 1.0
+    link_period_s: float = 1.0  # LinkSample period
+
+
+@dataclass
+class Outcome:
+    """How the flight ended."""
+
+    exit_code: int
+    reason: str
+    events: list[FlightEvent] = field(default_factory=list)
+
+
+class FlightRunner:
+    """Flies a FlightProfile with a Tracker over a MAVLink link on a Clock."""
+
+    def __init__(
+        self,
+        link: Any,
+        profile: FlightProfile,
+        tracker: Tracker,
+        clock: Clock,
+        options: FlightOptions,
+        figures: FlightFigures,
+        sinks: Sequence[Sink] = (),
+        progress: Callable[[str], None] | None = None,
+        interrupted: Callable[[], bool] = lambda: False,
+        perf: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.link = link
+        self.profile = profile
+        self.tracker = tracker
+        self.clock = clock
+        self.opt = options
+        self.figures = figures
+        self.sinks = list(sinks)
+        self.progress = progress or (lambda _line: None)
+        self.interrupted = interrupted
+        self.perf = perf
+        self.telemetry = TelemetryState()
+        self.period_s = 1.0 / options.rate_hz
+        self.events: list[FlightEvent] = []
+        self.tick = 0
+        self._phase = "connect"
+        self._last_sent_ms = -1
+        self._deadlines: Deadlines | None = None
+        self._time_ms0 = 0
+        self._last_progress = -math.inf
+
+    # ---- events and sinks ---------------------------------------------------------------------
+    def event(self, t_s: float, kind: str, message: str) -> None:
+        ev = FlightEvent(t_s, kind, message)
+        self.events.append(ev)
+        for s in self.sinks:
+            s.publish_event(ev)
+        if kind != "phase" or message in ("track", "land", "failsafe", "done"):
+            self.progress(f"[{t_s:7.2f} s] {kind}: {message}")
+
+    def _set_phase(self, t_s: float, phase: str) -> None:
+        if phase != self._phase:
+            self._phase = phase
+            self.event(t_s, "phase", phase)
+
+    # ---- receiving ----------------------------------------------------------------------------
+    def _fold(self, timeout_s: float) -> None:
+        now = self.clock.now()
+        for msg in self.link.poll(max(0.0, timeout_s)):
+            self.telemetry.update(msg, now)
+
+    def _wait_tick(self) -> bool:
+        """Wait for the next tick; False if telemetry went stale."""
+        tel = self.telemetry
+        if self.opt.lockstep:
+            if self._last_sent_ms < 0:
+                return True
+            give_up = self.perf() + self.opt.telemetry_timeout_s
+            before = tel.position_time_ms
+            while tel.position_time_ms <= before:
+                left = give_up - self.perf()
+                if left <= 0:
+                    return False
+                self._fold(min(left, 0.05))
+            self.clock.sleep_until(tel.position_time_ms / 1000.0)  # lockstep time = vehicle time
+            return True
+        assert self._deadlines is not None
+        deadline = self._deadlines.deadline()
+        while True:
+            left = deadline - self.clock.now()
+            if left <= 0.0008:
+                break
+            self._fold(left - 0.0008)
+        self.clock.sleep_until(deadline)
+        return self.clock.now() - tel.position_rx_s <= self.opt.telemetry_timeout_s
+
+    # ---- sending ------------------------------------------------------------------------------
+    def _send(self, roll: float, pitch: float, yaw: float, yaw_rate: float, thrust16: int) -> None:
+        fields = encode_attitude_target(roll, pitch, yaw, yaw_rate, thrust16)
+        t_ms = self._time_ms0 + round(self.tick * self.period_s * 1000.0)
+        self.link.send_attitude_target(fields, t_ms)
+        self._last_sent_ms = t_ms
+        every = max(1, round(self.opt.heartbeat_period_s / self.period_s))
+        if self.tick % every == 0:
+            self.link.send_heartbeat()
+        every = max(1, round(self.opt.timesync_period_s / self.period_s))
+        if self.tick % every == every // 2:
+            self.link.send_timesync()
+
+    def _link_sample(self, t_s: float) -> None:
+        st = self.link.stats
+        ts = self.link.timesync
+        sample = LinkSample(
+            t_s=t_s, frames_in=st.frames_in, frames_out=st.frames_out, frames_lost=st.frames_lost,
+            bad_frames=st.bad_frames, rtt_s=ts.rtt_s, clock_offset_s=ts.offset_s,
+            signing=bool(getattr(self.link, "signing", False)),
+        )
+        for s in self.sinks:
+            s.publish_link(sample)
+
+    # ---- the loop ------------------------------------------------------------------------------
+    def _run_ticks(
+        self,
+        t_from: float,
+        t_until: float,
+        command: Callable[[float, VehicleState], tuple[str, RefSample, AttitudeThrustCommand]],
+        stop_on_interrupt: bool = True,
+    ) -> tuple[float, str | None]:
+        """Ticks on [t_from, t_until); returns (flight time reached, 'stale' | 'interrupted' | None)."""
+        t = t_from
+        link_every = max(1, round(self.opt.link_period_s / self.period_s))
+        while t < t_until - 1e-9:
+            if not self._wait_tick():
+                return t, "stale"
+            if stop_on_interrupt and self.interrupted():
+                return t, "interrupted"
+            state = self.telemetry.state()
+            if state is None:
+                return t, "stale"
+            c0 = self.perf()
+            phase, ref, cmd = command(t, state)
+            self._set_phase(t, phase)
+            self._send(cmd.roll_r, cmd.pitch_r, state.yaw, cmd.yaw_rate_r, cmd.thrust16)
+            compute = self.perf() - c0
+            jitter = 0.0
+            if not self.opt.lockstep and self._deadlines is not None:
+                jitter = self.clock.now() - self._deadlines.deadline()
+            a = ref.a_W
+            sample = TickSample(
+                tick=self.tick, t_s=t, vehicle_time_s=state.t_s, phase=phase,
+                p_W=state.p_W, v_W=state.v_W, roll=state.roll, pitch=state.pitch, yaw=state.yaw,
+                p_ref_W=ref.p_W, v_ref_W=ref.v_W, a_ref_W=a,
+                eps_ref=angle_bound(a[0], a[1], a[2] + self.tracker.design.g),
+                roll_r=cmd.roll_r, pitch_r=cmd.pitch_r, yaw_rate_r=cmd.yaw_rate_r,
+                thrust_m_s2=cmd.thrust_m_s2, thrust16=cmd.thrust16, u=cmd.u, lam=cmd.lam,
+                saturated=cmd.saturated, fault=cmd.fault, jitter_s=jitter, compute_s=compute,
+                thrust16_clamped=cmd.thrust16_clamped,
+            )
+            if phase not in ("unlock", "motors_off"):
+                self.figures.add(sample)
+            for s in self.sinks:
+                s.publish_tick(sample)
+            if self.tick % link_every == 0:
+                self._link_sample(t)
+            self._report(t, phase, sample)
+            self.tick += 1
+            if self._deadlines is not None:
+                self._deadlines.next(self.clock.now())
+            t += self.period_s
+        return t, None
+
+    def _report(self, t: float, phase: str, s: TickSample) -> None:
+        if t - self._last_progress < 1.0:
+            return
+        self._last_progress = t
+        err = math.dist(s.p_W, s.p_ref_W)
+        sat = "".join(q for q, on in zip("xyz", s.saturated, strict=True) if on) or "-"
+        self.progress(f"{phase:>9} t={t:7.2f} s  err={err * 100:6.1f} cm  IAE={self.figures.iae:7.4f}  sat={sat}")
+
+    # ---- phase commands -------------------------------------------------------------------------
+    def _level(self, thrust16: int, ref: RefSample, phase: str) -> Callable[..., Any]:
+        def cmd(_t: float, _state: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
+            c = self.tracker.safe(None)
+            return phase, ref, AttitudeThrustCommand(
+                0.0, 0.0, 0.0, self.tracker.curve.normalized_thrust(thrust16) if thrust16 else 0.0, thrust16,
+                False, (0.0, 0.0, 0.0), c.lam, (False, False, False), None,
+            )
+
+        return cmd
+
+    def _track(self, profile: FlightProfile) -> Callable[..., Any]:
+        def cmd(t: float, state: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
+            ref = profile.sample(t)
+            return profile.phase(t), ref, self.tracker.command(ref, state)
+
+        return cmd
+
+    # ---- the flight ----------------------------------------------------------------------------
+    def run(self) -> Outcome:
+        """Fly the whole profile; always ends with the motors off (or the link gone)."""
+        prof, opt = self.profile, self.opt
+        self.event(prof.t_start_s - opt.unlock_s, "phase", "connect")
+        self.link.wait_heartbeat(timeout_s=10.0)
+        self.event(prof.t_start_s - opt.unlock_s, "info", f"vehicle {self.link.vehicle} on {self.link.describe()}")
+        # Unlock: the firmware's thrust lock needs a zero-thrust setpoint; it is also the preflight window.
+        t0 = prof.t_start_s - opt.unlock_s
+        if not opt.lockstep:
+            self._deadlines = Deadlines(self.clock.now() + self.period_s, opt.rate_hz)
+            self._fold(0.2)
+        start_ref = prof.sample(prof.t_start_s)
+        t, why = self._unlock(t0, prof.t_start_s, start_ref)
+        if why is not None:
+            return self._end_motors_off(t, why)
+        problem = self._preflight(start_ref)
+        if problem:
+            self.event(t, "error", f"preflight failed: {problem}")
+            return self._end_motors_off(t, f"preflight failed: {problem}", code=EXIT_FAILSAFE)
+        t, why = self._run_ticks(t, prof.t_end_s, self._track(prof))
+        if why == "stale":
+            return self._failsafe(t)
+        if why == "interrupted":
+            t = self._land_now(t)
+            return self._end_motors_off(t, "interrupted: landed", code=EXIT_INTERRUPTED)
+        return self._end_motors_off(t, "completed", code=EXIT_COMPLETED)
+
+    def _unlock(self, t0: float, t1: float, ref: RefSample) -> tuple[float, str | None]:
+        self._unlock_positions: list[tuple[float, float, float]] = []
+
+        def cmd(t: float, state: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
+            self._unlock_positions.append(state.p_W)
+            return self._level(0, ref, "unlock")(t, state)
+
+        # The first tick has no state yet in lockstep: prime with one zero-thrust setpoint.
+        if self.opt.lockstep:
+            self._send(0.0, 0.0, 0.0, 0.0, 0)
+            self.tick += 1
+        return self._run_ticks(t0 + (self.period_s if self.opt.lockstep else 0.0), t1, cmd)
+
+    def _preflight(self, start_ref: RefSample) -> str | None:
+        tel, opt = self.telemetry, self.opt
+        pos = self._unlock_positions
+        expected = max(1, int(opt.unlock_s * opt.rate_hz) - 2)
+        for kind in ("ATTITUDE", "LOCAL_POSITION_NED"):
+            n = tel.streams.get(kind)
+            got = n.count if n else 0
+            if got < 0.8 * expected:
+                return f"{kind} arrived {got} times in {opt.unlock_s:g} s, expected about {expected}; check the link"
+        half = pos[len(pos) // 2 :]
+        spread = max(
+            math.sqrt(sum((p[q] - sum(x[q] for x in half) / len(half)) ** 2 for p in half) / len(half))
+            for q in range(3)
+        )
+        if spread > opt.settled_std_m:
+            return f"position estimate not settled (spread {spread:.3f} m > {opt.settled_std_m} m)"
+        p = pos[-1]
+        target = start_ref.p_W
+        if opt.start == "floor":
+            target = (target[0], target[1], p[2])
+        dist = math.dist(p, target)
+        if dist > opt.start_tolerance_m:
+            where = "on the floor under the first waypoint" if opt.start == "floor" else "at the first waypoint"
+            return (f"vehicle at ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m is {dist:.2f} m from its start {where}; "
+                    "move it there or fix the mission")
+        return None
+
+    def _failsafe(self, t: float) -> Outcome:
+        """Level attitude, slightly-below-hover thrust for a timed descent, then motors off."""
+        self.event(t, "failsafe", f"telemetry older than {self.opt.telemetry_timeout_s:g} s: level descent, motors off")
+        self._set_phase(t, "failsafe")
+        state = self.telemetry.state()
+        height = max(0.0, (state.p_W[2] if state else 1.0) - self.opt.floor_z_m)
+        duration = math.sqrt(2.0 * height / self.opt.failsafe_descent_acc_m_s2) + 0.5
+        hover16 = self.tracker.curve.hover_thrust16
+        t16 = int(hover16 * self.opt.failsafe_thrust_fraction)
+        ref = state and RefSample(state.p_W, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        t_end = t + duration
+        while t < t_end - 1e-9:  # open loop: no telemetry needed, one fresh setpoint per tick
+            if not self.opt.lockstep:
+                self._wait_tick()
+            else:
+                self._fold(0.0)
+            self._send(0.0, 0.0, state.yaw if state else 0.0, 0.0, t16)
+            self.tick += 1
+            if self._deadlines is not None:
+                self._deadlines.next(self.clock.now())
+            t += self.period_s
+        del ref
+        return self._end_motors_off(t, "failsafe: telemetry lost", code=EXIT_FAILSAFE, need_telemetry=False)
+
+    def _land_now(self, t: float) -> float:
+        """Ctrl-C: land from where the vehicle is (a quintic down to the floor), then return."""
+        self.event(t, "info", "interrupted: landing")
+        state = self.telemetry.state()
+        if state is None:
+            return t
+        p = state.p_W
+        floor = (p[0], p[1], self.opt.floor_z_m)
+        dur = move_duration(max(0.0, p[2] - self.opt.floor_z_m), 0.5 * self.tracker.design.U[2])
+        move = Move(p, floor, t, dur)
+
+        def cmd(tt: float, st: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
+            ref = move.sample(tt)
+            return "land", ref, self.tracker.command(ref, st)
+
+        t, why = self._run_ticks(t, t + dur, cmd, stop_on_interrupt=False)
+        if why == "stale":
+            self.event(t, "failsafe", "telemetry lost while landing")
+        return t
+
+    def _end_motors_off(self, t: float, reason: str, code: int = EXIT_COMPLETED,
+                        need_telemetry: bool = True) -> Outcome:
+        self._set_phase(t, "motors_off")
+        n = max(1, round(self.opt.motors_off_s / self.period_s))
+        for _ in range(n):
+            try:
+                lockstep_wait = need_telemetry and self.opt.lockstep and self._last_sent_ms >= 0
+                if lockstep_wait or (not self.opt.lockstep and self._deadlines is not None):
+                    self._wait_tick()
+                self._send(0.0, 0.0, 0.0, 0.0, 0)
+            except LinkError:
+                break
+            self.tick += 1
+            if self._deadlines is not None:
+                self._deadlines.next(self.clock.now())
+        self._set_phase(t, "done")
+        self._link_sample(t)
+        return Outcome(exit_code=code, reason=reason, events=self.events)

@@ -1,0 +1,196 @@
+"""`gcs fly`: plan, connect, fly the whole mission, and leave a complete flight folder.
+
+The folder (docs/flight-record.md): plan.json, flight.tlog (every frame in and out), summary.json,
+events.jsonl and, for the sitl link, truth.csv (the emulator's ground truth, for evaluation only).
+summary.json and events.jsonl are written in a `finally`, so an aborted flight is recorded too.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.control.reference import FlightReference
+from gcs.control.tracker import Tracker
+from gcs.errors import GcsError, MissionError
+from gcs.mission import load_mission
+from gcs.planning import plan_mission
+from gcs.planning.plan_file import write_plan
+from gcs.runtime.clock import Clock, LockstepClock, WallClock
+from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
+from gcs.runtime.profile import FlightProfile
+from gcs.runtime.record import SUMMARY_VERSION, FlightFigures
+from protocols.thrust import ThrustCurve
+
+
+@dataclass(frozen=True)
+class FlyRequest:
+    """What the user asked for on the command line."""
+
+    mission_path: Path
+    link_url: str | None = None  # None: the mission's link.url
+    out_dir: Path | None = None  # None: flights/<UTC time>-<mission name>
+    seed: int = 0
+    sensing: str = "loco"  # sitl only: loco | perfect
+    realtime: bool = False  # sitl only: run the emulator in real time instead of lockstep
+    lockstep: bool | None = None  # other links: the vehicle is a lockstep emulator
+    floor_z_m: float | None = None  # None: the mission's (vehicle.floor_z_m)
+
+
+def flight_dir(request: FlyRequest, name: str, wall: Callable[[], float] = time.time) -> Path:
+    if request.out_dir is not None:
+        return request.out_dir
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime(wall()))
+    return Path("flights") / f"{stamp}-{name}"
+
+
+@contextlib.contextmanager
+def sigint_flag() -> Iterator[Callable[[], bool]]:
+    """Ctrl-C sets a flag the loop checks each tick (a second Ctrl-C raises KeyboardInterrupt)."""
+    hit = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield hit.is_set
+        return
+
+    def handler(_sig: int, _frame: object) -> None:
+        if hit.is_set():
+            raise KeyboardInterrupt
+        hit.set()
+
+    old = signal.signal(signal.SIGINT, handler)
+    try:
+        yield hit.is_set
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=str) + "\n")
+    tmp.replace(path)
+
+
+def fly(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
+    """Plan and fly a mission; returns the process exit code (0 = completed)."""
+    from gcs.link.mavlink_link import open_link
+    from gcs.link.sitl import SitlOptions
+    from gcs.link.url import parse_link_url
+
+    wall_start = time.monotonic()
+    mission = load_mission(request.mission_path)
+    url = request.link_url or mission.link.url
+    spec = parse_link_url(url)
+    is_sitl = spec.scheme == "sitl"
+    lockstep = (not request.realtime) if is_sitl else bool(request.lockstep)
+    step_ms = 1000.0 / mission.rate_hz
+    if lockstep and abs(step_ms - round(step_ms)) > 1e-9:
+        raise MissionError(f"{mission.source}: tracker.rate_hz = {mission.rate_hz:g} gives a lockstep step of "
+                           f"{step_ms:g} ms; use a rate that divides 1000 (e.g. 50, 100, 200)")
+    result = plan_mission(mission)
+    if not result.ok:
+        raise GcsError(f"{mission.source}: the plan fails its dense check ({result.report.dense.violations[0]}); "
+                       "see `gcs plan` for the report")
+    folder = flight_dir(request, mission.name)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GcsError(f"cannot create the flight folder {folder}: {exc.strerror}; choose --out") from None
+    write_plan(result, folder / "plan.json")
+    floor_z = mission.vehicle.floor_z_m if request.floor_z_m is None else request.floor_z_m
+    first = mission.waypoints_W[0]
+    start = mission.vehicle.start
+    sitl = None
+    if is_sitl:
+        sitl = SitlOptions(
+            seed=request.seed, mode="lockstep" if lockstep else "realtime", step_ms=round(step_ms),
+            sensing=request.sensing, start=start,
+            start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
+            truth_log=str(folder / "truth.csv"),
+            extra_args=("--floor-z", repr(floor_z)) if floor_z != 0.0 else (),
+        ).with_url_options(spec.options, url)
+    design = result.design
+    tracker = Tracker(design, ThrustCurve(mission.vehicle.mass_kg), yaw_rate_r=mission.yaw_rate_r)
+    reference = FlightReference(result.plan, mission.hover_s)
+    profile = FlightProfile(reference, floor_start=start == "floor", floor_z_m=floor_z,
+                            max_vertical_acc_m_s2=0.5 * design.U[2])
+    options = FlightOptions(rate_hz=mission.rate_hz, lockstep=lockstep, start=start, floor_z_m=floor_z)
+    figures = FlightFigures(period_s=1.0 / mission.rate_hz, iae_start_s=reference.t0_s, iae_end_s=reference.tf_s,
+                            eps_c=design.eps_c, thrust_limit_m_s2=design.thrust_limit_m_s2, U=design.U)
+    clock: Clock = LockstepClock() if lockstep else WallClock()
+    outcome = Outcome(exit_code=1, reason="error: the flight did not start")
+    link = None
+    runner = None
+    progress(f"flying {mission.name!r} over {url} ({'lockstep' if lockstep else 'real time'}), record in {folder}")
+    try:
+        link = open_link(url, tlog_path=folder / "flight.tlog", sitl_options=sitl)
+        with sigint_flag() as interrupted:
+            runner = FlightRunner(link, profile, tracker, clock, options, figures,
+                                  progress=progress, interrupted=interrupted)
+            outcome = runner.run()
+    except GcsError as exc:
+        outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")
+        raise
+    except KeyboardInterrupt:
+        outcome = Outcome(exit_code=130, reason="interrupted twice: motors not confirmed off")
+        raise
+    finally:
+        if link is not None:
+            link.close()
+        summary = _summary(mission, url, lockstep, request, sitl is not None, outcome, figures, runner, link,
+                           result, time.monotonic() - wall_start, folder)
+        _write_json(folder / "summary.json", summary)
+        with (folder / "events.jsonl").open("w") as f:
+            for ev in (runner.events if runner else []):
+                f.write(json.dumps({"t_s": ev.t_s, "kind": ev.kind, "message": ev.message}) + "\n")
+    g = summary["guarantees"]
+    truth = summary.get("iae_truth")
+    progress(f"{outcome.reason}: IAE {summary['iae']:.4f} m s (estimate)"
+             + (f", {truth:.4f} m s (truth)" if truth is not None else "")
+             + f"; max |roll_r| {g['max_abs_roll_r_deg']:.3f} deg, max |pitch_r| {g['max_abs_pitch_r_deg']:.3f} deg"
+             f" (eps_c {g['eps_c_deg']:.3f}); max T_r {g['max_thrust_r_m_s2']:.3f} m/s^2"
+             f" (T_limit {g['thrust_limit_m_s2']:g})")
+    return outcome.exit_code
+
+
+def _summary(mission: Any, url: str, lockstep: bool, request: FlyRequest, is_sitl: bool, outcome: Outcome,
+             figures: FlightFigures, runner: FlightRunner | None, link: Any, result: Any, wall_s: float,
+             folder: Path) -> dict[str, Any]:
+    data: dict[str, Any] = {
+        "summary_version": SUMMARY_VERSION,
+        "mission": mission.name,
+        "link": url,
+        "mode": "lockstep" if lockstep else "realtime",
+        "seed": request.seed if is_sitl else None,
+        "sensing": request.sensing if is_sitl else None,
+        "start": mission.vehicle.start,
+        "exit_reason": outcome.reason,
+        "exit_code": outcome.exit_code,
+        "completed": outcome.exit_code == 0,
+        **figures.summary(),
+    }
+    truth = folder / "truth.csv"
+    data["iae_truth"] = None
+    if is_sitl and truth.exists() and figures.iae_ticks:
+        with contextlib.suppress(ValueError, IndexError):
+            rows = np.loadtxt(truth, delimiter=",", skiprows=1, ndmin=2)
+            if len(rows):
+                data["iae_truth"] = figures.truth_iae(rows)
+    loop = figures.loop_summary()
+    loop["rate_hz"] = mission.rate_hz
+    loop["overruns"] = runner._deadlines.overruns if runner and runner._deadlines else 0
+    data["loop"] = loop
+    if link is not None:
+        data["link_stats"] = {**link.stats.as_dict(), "timesync": link.timesync.report()}
+    data["timing"] = {"wall_time_s": wall_s, "plan_time_s": result.report.plan_time_s}
+    data["design"] = {"eps_c_deg": math.degrees(result.design.eps_c), "U_m_s2": list(result.design.U)}
+    return data
