@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 
 MAX_DATAGRAM = 65535
 MAX_READS_PER_RECV = 4096  # datagrams drained per recv() call, so a flood cannot stall the caller
+UDP_RCVBUF = 1 << 20  # ask for 1 MiB of receive buffer (the kernel may cap it at net.core.rmem_max)
 
 
 @runtime_checkable
@@ -57,6 +58,13 @@ def _resolve(spec: LinkSpec, kind: int) -> tuple[int, tuple]:
         raise LinkError(f"link {spec.url!r}: cannot resolve host {spec.host!r} ({e}); use an IP address") from None
     family, _type, _proto, _name, addr = infos[0]
     return family, addr
+
+
+def _udp_socket(family: int) -> socket.socket:
+    sock = socket.socket(family, socket.SOCK_DGRAM)
+    with contextlib.suppress(OSError):
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF)
+    return sock
 
 
 def _wait_readable(fd: int, timeout_s: float) -> bool:
@@ -140,7 +148,7 @@ class UdpOut(_UdpBase):
         spec = LinkSpec("udp", host=host, port=port, url=url or f"udp://{host}:{port}")
         self.spec = spec
         family, addr = _resolve(spec, socket.SOCK_DGRAM)
-        sock = socket.socket(family, socket.SOCK_DGRAM)
+        sock = _udp_socket(family)
         try:
             sock.connect(addr)  # fixes the peer and lets Linux report "port unreachable"
         except OSError as e:
@@ -187,7 +195,7 @@ class UdpIn(_UdpBase):
         spec = LinkSpec("udpin", host=host, port=port, url=url or f"udpin://{host}:{port}")
         self.spec = spec
         family, addr = _resolve(spec, socket.SOCK_DGRAM)
-        sock = socket.socket(family, socket.SOCK_DGRAM)
+        sock = _udp_socket(family)
         try:
             sock.bind(addr)
         except OSError as e:
