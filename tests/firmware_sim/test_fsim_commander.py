@@ -1,6 +1,6 @@
 """Setpoint rules, thrust lock, watchdog and reboot, timed in simulated time."""
 
-from fs_helpers import HOVER16, euler_deg, fly, hovering, make_vehicle
+from fsim_helpers import HOVER16, euler_deg, fly, hovering, make_vehicle
 from hypothesis import given
 from hypothesis import strategies as st
 

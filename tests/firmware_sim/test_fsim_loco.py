@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from fs_helpers import fly, make_vehicle
+from fsim_helpers import fly, make_vehicle
 
 from firmware_sim.loco import LocoTag
 from firmware_sim.params import LocoParams

@@ -1,7 +1,7 @@
 """Hover, step responses, signs and determinism of the 1 kHz vehicle model."""
 
 import numpy as np
-from fs_helpers import HOVER16, euler_deg, fly, hovering, make_vehicle
+from fsim_helpers import HOVER16, euler_deg, fly, hovering, make_vehicle
 
 from firmware_sim.params import SimConfig
 from firmware_sim.vehicle import Vehicle

@@ -9,7 +9,7 @@ import threading
 import time
 from pathlib import Path
 
-from sim_process import Sim
+from fsim_process import Sim
 
 MAVPROXY = str(Path(sys.executable).with_name("mavproxy.py"))
 MODULES = "link,signing,log,wp,param,mode,misc,cmdlong,battery,output"  # no terrain: it goes online

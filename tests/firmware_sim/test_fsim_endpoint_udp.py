@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from sim_process import CLI, Client, Sim, deg, mavutil
+from fsim_process import CLI, Client, Sim, deg, mavutil
 
 from protocols.thrust import ThrustCurve
 

@@ -4,9 +4,9 @@ import math
 import struct
 
 import numpy as np
+from fsim_process import Client, Sim
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from sim_process import Client, Sim
 
 from firmware_sim.clock import ManualClock
 from firmware_sim.link import UdpLink, parse_link_url
