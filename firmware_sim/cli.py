@@ -8,6 +8,7 @@ User errors print one line ``error: ...`` to stderr and exit with code 2.
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from dataclasses import dataclass
@@ -17,7 +18,7 @@ import numpy as np
 from firmware_sim.clock import WallClock
 from firmware_sim.link import LinkError, UdpLink, parse_link_url
 from firmware_sim.mavlink_endpoint import Endpoint, StreamRates
-from firmware_sim.params import SimConfig
+from firmware_sim.params import LocoParams, SimConfig
 from firmware_sim.truth_log import TruthLog
 from firmware_sim.vehicle import Vehicle
 
@@ -40,6 +41,16 @@ class RunOptions:
     config: SimConfig
     rates: StreamRates
     truth_log: str | None
+
+
+def _anchors(text: str) -> tuple[tuple[float, float, float], ...]:
+    try:
+        out = tuple(tuple(float(v) for v in a.split(",")) for a in text.split(";") if a.strip())
+    except ValueError:
+        raise UsageError(f"--anchors {text!r} must be 'x,y,z;x,y,z;...' in metres") from None
+    if not 4 <= len(out) <= 8 or any(len(a) != 3 or not all(map(math.isfinite, a)) for a in out):
+        raise UsageError(f"--anchors {text!r} must list 4 to 8 anchors of three finite numbers x,y,z each")
+    return out  # type: ignore[return-value]
 
 
 def _position(text: str) -> tuple[float, float, float]:
@@ -72,6 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", choices=("on", "off"), default=None, help="alias: off = --sensing perfect")
     p.add_argument("--start", choices=("floor", "airborne"), default="floor")
     p.add_argument("--start-position", default="0,0,1", help="X,Y,Z world z-up metres (z ignored on the floor)")
+    p.add_argument("--anchors", default=None,
+                   help="Loco anchors 'x,y,z;x,y,z;...' world z-up metres, 4..8 (default: 6 around a 4 x 4 x 3 m room)")
     p.add_argument("--truth-log", default=None, help="write ground truth CSV to this path as the flight goes")
     p.add_argument("--attitude-hz", type=float, default=100.0, help="realtime ATTITUDE(+_QUATERNION) rate")
     p.add_argument("--position-hz", type=float, default=100.0, help="realtime LOCAL_POSITION_NED rate")
@@ -110,7 +123,8 @@ def parse_args(argv: list[str] | None) -> RunOptions:
             raise UsageError(f"--{name.replace('_', '-')} {val} must be 0..1000 Hz")
     sensing = "perfect" if a.noise == "off" else a.sensing
     try:
-        config = SimConfig(sensing=sensing, start=a.start, start_position_m=_position(a.start_position))
+        loco = LocoParams(anchors=_anchors(a.anchors)) if a.anchors else LocoParams()
+        config = SimConfig(sensing=sensing, start=a.start, start_position_m=_position(a.start_position), loco=loco)
     except ValueError as e:
         raise UsageError(f"{e}; fix --start / --start-position") from None
     rates = StreamRates(a.attitude_hz, a.attitude_hz, a.position_hz, a.sys_status_hz, 1.0)

@@ -190,6 +190,8 @@ def test_udpout_connect_sends_first():
         (["--start", "airborne", "--start-position", "0,0,-1"], "z > 0"),
         (["--start-position", "1,2"], "--start-position"),
         (["--step-ms", "0"], "--step-ms"),
+        (["--anchors", "0,0,0;1,1,1"], "--anchors"),
+        (["--anchors", "0,0,x;1,1,1"], "--anchors"),
     ],
 )
 def test_user_errors_print_one_line(args, needle):
@@ -249,6 +251,23 @@ def test_realtime_watchdog_seen_from_the_ground_station():
         assert c.wait("HEARTBEAT", 1.0).system_status == ML.MAV_STATE_EMERGENCY
         assert c.command(ML.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1).result == ML.MAV_RESULT_ACCEPTED
         assert c.wait("HEARTBEAT", 1.0).system_status == ML.MAV_STATE_STANDBY
+    finally:
+        c.close()
+        assert sim.stop() == 0
+
+
+def test_custom_anchors_from_the_command_line():
+    # Four anchors only, all far on one side: the vehicle still runs, the estimate stays near the truth.
+    sim = Sim("--listen", "udpin:127.0.0.1:0", "--start", "airborne", "--start-position", "0,0,1",
+              "--anchors", "3,3,0;3,-3,0;-3,3,3;-3,-3,3;0,0,3")
+    c = Client(sim.port)
+    try:
+        c.hello()
+        got = c.step(thrust16=0)
+        for _ in range(200):
+            got = c.step(thrust16=0)
+        lp = got["LOCAL_POSITION_NED"]
+        assert math.dist((lp.x, lp.y, lp.z), (0.0, 0.0, -1.0)) < 0.3
     finally:
         c.close()
         assert sim.stop() == 0

@@ -108,6 +108,21 @@ def test_nan_setpoints_are_rejected_without_stepping():
     ep.link.close()
 
 
+def test_signed_frames_are_accepted():
+    ep = make_endpoint()
+    tx = new_codec(255, 190)
+    tx.signing.secret_key = bytes(range(32))
+    tx.signing.sign_outgoing = True
+    tx.signing.link_id = 1
+    tx.signing.timestamp = 12345
+    buf = bytes(tx.set_attitude_target_encode(1, 1, 1, 3, [1.0, 0.0, 0.0, 0.0], 0, 0, 0.0, 0.5).pack(tx))
+    assert buf[2] & 0x01  # MAVLINK_IFLAG_SIGNED
+    ep.handle_datagram(buf)
+    assert ep.counters.lockstep_steps == 1
+    assert ep.counters.rx_bad == 0
+    ep.link.close()
+
+
 @given(st.binary(max_size=400))
 @settings(max_examples=1500, deadline=None)
 def test_any_bytes_are_survived(data):
