@@ -312,7 +312,7 @@ class MavlinkLink:
         if (
             target not in (0, self.sysid)
             or src == (self.sysid, self.compid)
-            or (self.vehicle is not None and src[0] not in (self.vehicle[0], self.sysid))
+            or (self.vehicle is not None and src[0] != self.vehicle[0])
         ):
             st.foreign_frames += 1
             return False

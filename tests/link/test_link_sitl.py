@@ -158,3 +158,31 @@ def test_the_emulator_dies_with_a_killed_ground_station():
     while not _gone(emulator_pid) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert _gone(emulator_pid)
+
+
+def test_udp_url_reaches_an_emulator_the_user_started():
+    with SitlProcess(SitlOptions(seed=5)) as emulator, open_link(f"udp://127.0.0.1:{emulator.port}") as link:
+        assert link.wait_heartbeat(5.0) == (1, 1)
+        link.send_attitude_target(encode_attitude_target(0.0, 0.0, 0.0, 0.0, 0), 0)
+        got = _collect(link, {"ATTITUDE": 1})
+        assert [m.time_boot_ms for m in got if m.get_type() == "ATTITUDE"] == [10]
+
+
+def test_udpin_url_receives_an_emulator_that_connects_to_it():
+    with open_link("udpin://127.0.0.1:0") as link:
+        port = link.transport.local_address[1]
+        child = subprocess.Popen(
+            [sys.executable, "-m", "firmware_sim", "--connect", f"udpout:127.0.0.1:{port}"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        try:
+            assert child.stdout.readline().startswith("READY udp 127.0.0.1:")
+            assert link.wait_heartbeat(5.0) == (1, 1)
+            link.send_attitude_target(encode_attitude_target(0.0, 0.0, 0.0, 0.0, 0), 0)
+            got = _collect(link, {"LOCAL_POSITION_NED": 1})
+            assert [m.time_boot_ms for m in got if m.get_type() == "LOCAL_POSITION_NED"] == [10]
+        finally:
+            child.terminate()
+            child.wait(5)
+            child.stdout.close()
+            child.stderr.close()
