@@ -213,6 +213,8 @@ class MavlinkLink:
         self, fields: AttitudeTargetFields, time_boot_ms: int, target: tuple[int, int] | None = None
     ) -> bytes:
         """SET_ATTITUDE_TARGET from protocols.setpoint fields to ``target`` (default: the vehicle)."""
+        if time_boot_ms < 0:
+            raise ValueError(f"time_boot_ms {time_boot_ms!r} must be >= 0")
         dest = target or self.vehicle
         if dest is None:
             raise LinkError(f"no vehicle on {self.describe()} yet: call wait_heartbeat() before sending setpoints")

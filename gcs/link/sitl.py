@@ -18,6 +18,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import IO
 
 from gcs.errors import LinkError
 from gcs.link.transports import UdpOut
@@ -146,9 +147,10 @@ class SitlProcess:
         """Process id of the emulator."""
         return self.proc.pid
 
-    def _read(self, f: tempfile._TemporaryFileWrapper | object) -> str:
-        f.seek(0)  # type: ignore[attr-defined]
-        return f.read().decode("utf-8", "replace")  # type: ignore[attr-defined]
+    @staticmethod
+    def _read(f: IO[bytes]) -> str:
+        f.seek(0)
+        return f.read().decode("utf-8", "replace")
 
     def stderr_tail(self, lines: int = 5) -> str:
         """The last lines the emulator wrote to stderr, joined with ' | ' (one line for messages)."""
