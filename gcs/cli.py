@@ -42,6 +42,61 @@ def cmd_fly(args: argparse.Namespace) -> int:
     return fly(request, progress=lambda line: print(line, flush=True))
 
 
+def cmd_dashboard(args: argparse.Namespace) -> int:
+    """`gcs dashboard`: subscribe to the Zenoh bus and show any running flight in Rerun."""
+    from gcs.dashboard.commands import dashboard_main
+
+    return dashboard_main(
+        zenoh_config=args.zenoh_config, connect=args.connect, port=args.port, rrd=args.rrd,
+        serve_port=args.serve, grpc_port=args.grpc_port, vehicle=args.vehicle,
+        exit_when_done=args.exit_when_done, idle_exit_s=args.idle_exit, duration_s=args.duration,
+        progress=lambda line: print(line, flush=True),
+    )
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """`gcs replay FLIGHT_DIR`: rebuild the dashboard of a saved flight."""
+    from gcs.dashboard.commands import replay_main
+
+    return replay_main(args.flight_dir, rrd=args.rrd, spawn=args.spawn, serve_port=args.serve,
+                       grpc_port=args.grpc_port, mission_path=args.mission)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """`gcs report FLIGHT_DIR`: PNG figures 5-10 and an IAE table."""
+    from gcs.dashboard.commands import report_main
+
+    return report_main(args.flight_dir, out=args.out, mission_path=args.mission)
+
+
+def _add_dashboard_commands(sub: argparse._SubParsersAction) -> None:
+    d = sub.add_parser("dashboard", help="show the flights on the Zenoh telemetry bus in Rerun (docs/dashboards.md)")
+    d.add_argument("--zenoh-config", type=Path, default=None, help="Zenoh JSON5 config file (e.g. to reach a router)")
+    d.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                   help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447 (repeatable)")
+    d.add_argument("--port", type=int, default=7447, help="local ground station's port (default 7447)")
+    d.add_argument("--vehicle", default="*", help="only this vehicle id (default all)")
+    d.add_argument("--exit-when-done", action="store_true", help="stop when every flight seen reports 'done'")
+    d.add_argument("--idle-exit", type=float, default=None, metavar="S", help="stop after S s without messages")
+    d.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
+    for name, q in (("replay", "rebuild the dashboard of a saved flight folder"),
+                    ("report", "write PNG figures 5-10 and an IAE table of a saved flight")):
+        r = sub.add_parser(name, help=q)
+        r.add_argument("flight_dir", type=Path, help="the folder `gcs fly` wrote")
+        r.add_argument("--mission", type=Path, default=None, help="mission file (limits the summary lacks)")
+        r.set_defaults(func=cmd_replay if name == "replay" else cmd_report)
+        if name == "report":
+            r.add_argument("--out", type=Path, default=None, help="output folder (default FLIGHT_DIR/report)")
+            continue
+        r.add_argument("--spawn", action="store_true", help="show in the native viewer")
+    for p in (d, sub.choices["replay"]):
+        p.add_argument("--rrd", type=Path, default=None, help="save the recording to this .rrd file")
+        p.add_argument("--serve", type=int, default=None, metavar="WEB_PORT",
+                       help="serve a web viewer on 127.0.0.1:WEB_PORT")
+        p.add_argument("--grpc-port", type=int, default=9876, help="gRPC port of --serve (127.0.0.1)")
+    d.set_defaults(func=cmd_dashboard)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gcs", description="Flat-trajectory ground station for nano quadcopters")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -60,6 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--lockstep", action="store_true", default=None,
                    help="the vehicle at --link is an emulator in lockstep mode")
     f.set_defaults(func=cmd_fly)
+    _add_dashboard_commands(sub)
     return parser
 
 

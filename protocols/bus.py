@@ -91,7 +91,7 @@ TICK_FIELDS: tuple[tuple[str, str], ...] = (
     ("jitter_s", "d"),
     ("compute_s", "d"),
     ("thrust16", "H"),
-    ("saturated", "B"),  # bit 0 = x, bit 1 = y, bit 2 = z
+    ("flags", "B"),  # bits 0, 1, 2 = saturated x, y, z; bit 3 = thrust16_clamped
     ("phase", "12s"),
     ("fault", "32s"),  # empty = no fault
 )
@@ -129,6 +129,7 @@ class TickMessage:
     fault: str | None
     jitter_s: float
     compute_s: float
+    thrust16_clamped: bool = False
 
 
 def _fixed_str(value: str, size: int, name: str) -> bytes:
@@ -142,6 +143,8 @@ def encode_tick(s: Any) -> bytes:
     """TickSample (or TickMessage) -> the 316-byte tick payload. ValueError if a field does not fit."""
     sat = s.saturated
     bits = (1 if sat[0] else 0) | (2 if sat[1] else 0) | (4 if sat[2] else 0)
+    if getattr(s, "thrust16_clamped", False):
+        bits |= 8
     try:
         return TICK_STRUCT.pack(
             MAGIC, SCHEMA_VERSION, SCHEMA_ID_TICK, s.tick, s.t_s, s.vehicle_time_s,
@@ -178,6 +181,8 @@ def decode_tick(payload: bytes | bytearray | memoryview) -> TickMessage:
     if len(payload) != TICK_SIZE:
         raise BusDecodeError(f"tick payload has {len(payload)} bytes, schema {SCHEMA_VERSION} has {TICK_SIZE}")
     f = TICK_STRUCT.unpack(payload)
+    if f[38] & 0xF0:
+        raise BusDecodeError(f"tick flags 0x{f[38]:02x} set bits this schema version does not define")
     fault = _str_field(f[40], "fault")
     return TickMessage(
         tick=f[3], t_s=f[4], vehicle_time_s=f[5], phase=_str_field(f[39], "phase"),
@@ -185,7 +190,7 @@ def decode_tick(payload: bytes | bytearray | memoryview) -> TickMessage:
         p_ref_W=f[15:18], v_ref_W=f[18:21], a_ref_W=f[21:24], eps_ref=f[24],
         roll_r=f[25], pitch_r=f[26], yaw_rate_r=f[27], thrust_m_s2=f[28], thrust16=f[37],
         u=f[29:32], lam=f[32:35], saturated=(bool(f[38] & 1), bool(f[38] & 2), bool(f[38] & 4)),
-        fault=fault or None, jitter_s=f[35], compute_s=f[36],
+        fault=fault or None, jitter_s=f[35], compute_s=f[36], thrust16_clamped=bool(f[38] & 8),
     )
 
 

@@ -1,0 +1,95 @@
+"""`gcs dashboard`: subscribe to the Zenoh bus and show every running flight in Rerun."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from gcs.dashboard.target import DashboardTarget
+from gcs.telemetry.config import TelemetryConfig
+
+END_PHASES = ("done",)
+
+
+@dataclass
+class DashboardRun:
+    """What a `gcs dashboard` session received."""
+
+    ticks: dict[str, int] = field(default_factory=dict)
+    events: dict[str, int] = field(default_factory=dict)
+    links: dict[str, int] = field(default_factory=dict)
+    flights: dict[str, int] = field(default_factory=dict)
+    bad_payloads: int = 0
+    last_error: str | None = None
+
+
+def run_dashboard(
+    config: TelemetryConfig,
+    target_for: Callable[[str], DashboardTarget],
+    *,
+    vehicle_id: str = "*",
+    exit_when_done: bool = False,
+    idle_exit_s: float | None = None,
+    duration_s: float | None = None,
+    progress: Callable[[str], None] = print,
+) -> DashboardRun:
+    """Feed one RerunDashboard per vehicle seen on the bus until done / idle / duration / Ctrl-C.
+
+    exit_when_done: stop once every vehicle seen has reported the phase "done".
+    idle_exit_s: stop when nothing arrived for that long after the first message.
+    """
+    from gcs.dashboard.recorder import RerunDashboard
+    from gcs.telemetry.subscriber import BusSubscriber
+
+    run = DashboardRun()
+    dashboards: dict[str, RerunDashboard] = {}
+    done: set[str] = set()
+    t_start = time.monotonic()
+    last_rx = None
+
+    def board(vid: str) -> RerunDashboard:
+        if vid not in dashboards:
+            rid = f"{vid}-{time.time():.0f}"
+            dashboards[vid] = RerunDashboard(target_for(vid), vid, blocking=True, recording_id=rid)
+            progress(f"dashboard: vehicle {vid}")
+        return dashboards[vid]
+
+    sub = BusSubscriber(config, vehicle_id)
+    try:
+        for m in sub.request_flights(timeout_s=1.0):
+            board(m.vehicle_id).set_flight(m.value)
+            run.flights[m.vehicle_id] = run.flights.get(m.vehicle_id, 0) + 1
+        while True:
+            now = time.monotonic()
+            if duration_s is not None and now - t_start >= duration_s:
+                break
+            if idle_exit_s is not None and last_rx is not None and now - last_rx >= idle_exit_s:
+                break
+            if exit_when_done and dashboards and done >= set(dashboards):
+                break
+            m = sub.get(0.1)
+            if m is None:
+                continue
+            last_rx = time.monotonic()
+            b = board(m.vehicle_id)
+            counts = {"tick": run.ticks, "event": run.events, "link": run.links, "flight": run.flights}[m.kind]
+            counts[m.vehicle_id] = counts.get(m.vehicle_id, 0) + 1
+            if m.kind == "tick":
+                b.publish_tick(m.value)
+            elif m.kind == "event":
+                b.publish_event(m.value)
+                if m.value.kind == "phase" and m.value.message in END_PHASES:
+                    done.add(m.vehicle_id)
+            elif m.kind == "link":
+                b.publish_link(m.value)
+            else:
+                b.set_flight(m.value)
+    except KeyboardInterrupt:
+        progress("dashboard: interrupted")
+    finally:
+        run.bad_payloads, run.last_error = sub.bad_payloads, sub.last_error
+        sub.close()
+        for b in dashboards.values():
+            b.close()
+    return run

@@ -1,0 +1,240 @@
+"""RerunDashboard: a TelemetrySink that logs a flight to Rerun, batching the per-tick series.
+
+The loop's calls only queue the sample (gcs.telemetry.worker.BackgroundWorker). The worker thread
+keeps columns in memory and sends them with rr.send_columns about every flush_period_s (wall clock) or
+every max_rows ticks, so the viewer receives a few large chunks instead of one message per scalar,
+and an hour-long flight stays a few hundred chunks per entity.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from typing import Any
+
+import numpy as np
+
+from gcs.dashboard.blueprint import default_blueprint
+from gcs.dashboard.series import (
+    LINK_COUNTERS,
+    LINK_TIMES,
+    SERIES,
+    TICK_TIMELINE,
+    TIMELINE,
+    RunningIAE,
+    derive,
+    plots_root,
+    world_root,
+)
+from gcs.dashboard.target import ConnectGrpc, DashboardTarget, LoopbackServer, SaveRrd, ServeWeb, SpawnViewer
+from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
+from gcs.telemetry.worker import BackgroundWorker, SinkStats
+from protocols.bus import FlightDescription, check_vehicle_id, finite_or_nan
+from protocols.frames import euler_zyx_to_quat_wxyz
+
+_LEVELS = {"phase": "INFO", "info": "INFO", "warning": "WARN", "failsafe": "ERROR", "error": "ERROR"}
+
+
+def quat_xyzw_from_paper_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """Body FLU -> world z-up rotation of eq. (1) (ZYX Euler, paper signs) as Rerun's (x, y, z, w)."""
+    w, x, y, z = euler_zyx_to_quat_wxyz(roll, pitch, yaw)
+    return (x, y, z, w)
+
+
+class RerunDashboard:
+    """Logs one vehicle's flight to Rerun (live viewer, .rrd file or loopback web viewer)."""
+
+    def __init__(
+        self,
+        target: DashboardTarget,
+        vehicle_id: str = "cf1",
+        *,
+        flight: FlightDescription | None = None,
+        application_id: str = "flat_gcs",
+        recording_id: str | None = None,
+        blocking: bool = False,
+        flush_period_s: float = 0.5,
+        max_rows: int = 2000,
+        queue_size: int = 65536,
+    ) -> None:
+        import rerun as rr
+
+        self._rr = rr
+        self.vehicle_id = check_vehicle_id(vehicle_id)
+        self.target = target
+        self._server: LoopbackServer | None = None
+        rec = rr.RecordingStream(application_id, recording_id=recording_id or str(uuid.uuid4()))
+        bp = default_blueprint(vehicle_id)
+        if isinstance(target, SaveRrd):
+            rec.save(str(target.path), default_blueprint=bp)
+        elif isinstance(target, ServeWeb):
+            self._server = LoopbackServer(target.grpc_port, target.web_port)
+            if not self._server.wait_ready():
+                self._server.stop()
+                raise RuntimeError(f"the rerun web viewer did not start on 127.0.0.1:{target.web_port}")
+            rec.connect_grpc(self._server.grpc_url, default_blueprint=bp)
+        elif isinstance(target, ConnectGrpc):
+            rec.connect_grpc(target.url, default_blueprint=bp)
+        elif isinstance(target, SpawnViewer):
+            rec.spawn(port=target.port, default_blueprint=bp)
+        else:
+            raise TypeError(f"unknown dashboard target {target!r}")
+        self._rec = rec
+        self._flight: FlightDescription | None = None
+        self._iae = RunningIAE()
+        self._ticks: list[tuple[Any, ...]] = []
+        self._links: list[LinkSample] = []
+        self._last_flush = time.monotonic()
+        self._flush_period = flush_period_s
+        self._max_rows = max_rows
+        self.ticks_logged = 0
+        self._w, self._p = world_root(vehicle_id), plots_root(vehicle_id)
+        self._log_styles()
+        self._closed = False
+        self._worker = BackgroundWorker(
+            f"rerun-{vehicle_id}", self._handle, maxsize=queue_size, blocking=blocking,
+            on_idle=self._maybe_flush, on_close=self._finish, idle_period_s=min(0.1, flush_period_s),
+        )
+        if flight is not None:
+            self.set_flight(flight)
+
+    # --- TelemetrySink (loop side: queue only) ---------------------------------------------------
+    def publish_tick(self, sample: TickSample) -> None:
+        """Queue one tick."""
+        self._worker.submit(("tick", sample))
+
+    def publish_event(self, event: FlightEvent) -> None:
+        """Queue one event (logged as a TextLog line)."""
+        self._worker.submit(("event", event))
+
+    def publish_link(self, link: LinkSample) -> None:
+        """Queue one link sample."""
+        self._worker.submit(("link", link))
+
+    def set_flight(self, flight: FlightDescription) -> None:
+        """The flight description: scene and limit lines (before the first tick, or as soon as known)."""
+        self._worker.submit(("flight", flight))
+
+    publish_flight = set_flight
+
+    def stats(self) -> SinkStats:
+        """Queue counters (drops, errors)."""
+        return self._worker.stats()
+
+    def close(self) -> None:
+        """Flush everything queued, then disconnect (the .rrd file is complete after this); idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._worker.close(timeout_s=60.0)
+        if self._server is not None:
+            self._server.stop()
+
+    def __enter__(self) -> RerunDashboard:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def server(self) -> LoopbackServer | None:
+        """The loopback web server (ServeWeb target), for its URL."""
+        return self._server
+
+    # --- worker side -----------------------------------------------------------------------------
+    def _handle(self, item: tuple[str, Any]) -> None:
+        kind, obj = item
+        if kind == "tick":
+            self._ticks.append(obj)
+            if len(self._ticks) >= self._max_rows:
+                self._flush()
+            else:
+                self._maybe_flush()
+        elif kind == "event":
+            self._flush()  # keep the text log after the ticks it follows
+            rr = self._rr
+            self._rec.set_time(TIMELINE, duration=float(obj.t_s))
+            self._rec.log(f"events/{self.vehicle_id}",
+                          rr.TextLog(f"[{obj.kind}] {obj.message}", level=_LEVELS.get(obj.kind, "INFO")))
+        elif kind == "link":
+            self._links.append(obj)
+        elif kind == "flight":
+            self._log_scene(obj)
+
+    def _maybe_flush(self) -> None:
+        if time.monotonic() - self._last_flush >= self._flush_period:
+            self._flush()
+
+    def _finish(self) -> None:
+        self._flush()
+        self._rec.flush()
+        self._rec.disconnect()
+
+    def _log_styles(self) -> None:
+        rr = self._rr
+        for s in SERIES:
+            self._rec.log(f"{self._p}/{s.path}",
+                          rr.SeriesLines(names=[c[0] for c in s.columns], colors=list(s.colors)), static=True)
+        self._rec.log(f"{self._p}/link/counters", rr.SeriesLines(names=list(LINK_COUNTERS)), static=True)
+        self._rec.log(f"{self._p}/link/times", rr.SeriesLines(names=list(LINK_TIMES)), static=True)
+
+    def _log_scene(self, f: FlightDescription) -> None:
+        rr, rec, w = self._rr, self._rec, self._w
+        self._flight = f
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        anchors = np.asarray(f.anchors_W, dtype=float).reshape(-1, 3)
+        lo, hi = f.room_min_W, f.room_max_W
+        if (lo is None or hi is None) and len(anchors):
+            lo, hi = tuple(anchors.min(axis=0)), tuple(anchors.max(axis=0))
+        if lo is not None and hi is not None:
+            rec.log("world/room", rr.Boxes3D(mins=[lo], sizes=[np.subtract(hi, lo)], colors=[(120, 120, 120)],
+                                             fill_mode="majorwireframe", labels=["room"]), static=True)
+        if len(anchors):
+            rec.log("world/anchors", rr.Points3D(anchors, radii=0.05, colors=[(240, 140, 20)],
+                                                 labels=[f"A{i}" for i in range(len(anchors))]), static=True)
+        wp = np.asarray(f.waypoints_W, dtype=float).reshape(-1, 3)
+        rec.log(f"{w}/waypoints", rr.Points3D(wp, radii=0.06, colors=[(220, 40, 40)],
+                                              labels=[f"W{i} t={t:g} s" for i, t in enumerate(f.waypoint_times_s)]),
+                static=True)
+        rec.log(f"{w}/plan", rr.LineStrips3D([np.asarray(f.plan_p_W, dtype=float).reshape(-1, 3)],
+                                             colors=[(220, 40, 40)], radii=0.01, labels=["plan"]), static=True)
+        rec.log(f"{w}/vehicle/body", rr.Boxes3D(half_sizes=[(0.046, 0.046, 0.01)], colors=[(40, 90, 220)],
+                                                fill_mode="solid"), static=True)
+
+    def _flush(self) -> None:
+        self._last_flush = time.monotonic()
+        ticks, self._ticks = self._ticks, []
+        links, self._links = self._links, []
+        if ticks:
+            self._send_ticks(ticks)
+        if links:
+            self._send_links(links)
+
+    def _send_ticks(self, ticks: list[Any]) -> None:
+        rr, rec, f = self._rr, self._rec, self._flight
+        g = f.g if f is not None else 9.81
+        n = len(ticks)
+        derived = [derive(s, g, self._iae) for s in ticks]
+        t = np.fromiter((s.t_s for s in ticks), float, n)
+        idx = [rr.TimeColumn(TIMELINE, duration=t),
+               rr.TimeColumn(TICK_TIMELINE, sequence=np.fromiter((s.tick for s in ticks), np.int64, n))]
+        for s in SERIES:
+            cols = s.columns
+            data = np.array([[get(x, d, f) for _, get in cols] for x, d in zip(ticks, derived, strict=True)],
+                            dtype=float)
+            rec.send_columns(f"{self._p}/{s.path}", indexes=idx, columns=rr.Scalars.columns(scalars=data))
+        pos = np.array([s.p_W for s in ticks], dtype=float)
+        quat = np.array([quat_xyzw_from_paper_euler(s.roll, s.pitch, s.yaw) for s in ticks], dtype=float)
+        rec.send_columns(f"{self._w}/vehicle", indexes=idx,
+                         columns=rr.Transform3D.columns(translation=pos, quaternion=quat))
+        rec.send_columns(f"{self._w}/flown", indexes=idx,
+                         columns=rr.Points3D.columns(positions=pos).partition(np.ones(n, dtype=np.int64)))
+        self.ticks_logged += n
+
+    def _send_links(self, links: list[LinkSample]) -> None:
+        rr, rec = self._rr, self._rec
+        idx = [rr.TimeColumn(TIMELINE, duration=np.array([x.t_s for x in links], dtype=float))]
+        counters = np.array([[getattr(x, c) for c in LINK_COUNTERS] for x in links], dtype=float)
+        times = np.array([[finite_or_nan(getattr(x, c)) for c in LINK_TIMES] for x in links], dtype=float)
+        rec.send_columns(f"{self._p}/link/counters", indexes=idx, columns=rr.Scalars.columns(scalars=counters))
+        rec.send_columns(f"{self._p}/link/times", indexes=idx, columns=rr.Scalars.columns(scalars=times))

@@ -1,0 +1,214 @@
+"""The dashboard's time series: entity paths, column names and how each column comes from a tick.
+
+Pure (no rerun import), shared by the live logger, the replay and the static report, so all three
+show the same figures (the paper's figures 5-10, section 5). World z-up, SI units (rad, m, m/s^2, s).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from gcs.flatness import acc_vector, pitch_from_acc, roll_from_acc, thrust_from_acc, z4_from_yaw
+from protocols.bus import FlightDescription
+
+TIMELINE = "flight_time"  # duration, seconds of flight time (0 = start of tracking the plan)
+TICK_TIMELINE = "tick"  # sequence, loop tick index
+_Z4_YAW0 = z4_from_yaw(0.0)  # the reference is drawn for yaw 0 (figure 5)
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Per-tick quantities the figures need besides the sample's own fields."""
+
+    roll_ref: float  # rad, reference roll from the reference acceleration, eq. (6), yaw 0
+    pitch_ref: float  # rad, eq. (7)
+    thrust_ref_m_s2: float  # T_bar = |a_ref + g e_z|, eq. (9)
+    error_m: float  # ||xi_ref - xi||
+    iae_m_s: float  # running IAE from t = 0 (section 5.3)
+
+
+class RunningIAE:
+    """Integral of ||xi_ref - xi|| dt over t >= 0 (trapezoid rule), fed one tick at a time."""
+
+    def __init__(self) -> None:
+        self.value = 0.0
+        self._last: tuple[float, float] | None = None
+
+    def add(self, t_s: float, err: float) -> float:
+        """Add one sample; return the integral so far."""
+        if t_s >= 0.0 and math.isfinite(err):
+            if self._last is not None and t_s > self._last[0]:
+                self.value += 0.5 * (err + self._last[1]) * (t_s - self._last[0])
+            self._last = (t_s, err)
+        return self.value
+
+
+def derive(s: object, g: float, iae: RunningIAE) -> Derived:
+    """Derived quantities of one tick (s: TickSample or bus.TickMessage)."""
+    ax, ay, az = s.a_ref_W
+    k = acc_vector(ax, ay, az, g)
+    err = math.dist(s.p_ref_W, s.p_W)
+    return Derived(
+        roll_ref=roll_from_acc(*k, _Z4_YAW0),
+        pitch_ref=pitch_from_acc(*k, _Z4_YAW0),
+        thrust_ref_m_s2=thrust_from_acc(*k),
+        error_m=err,
+        iae_m_s=iae.add(s.t_s, err),
+    )
+
+
+Getter = Callable[[object, Derived, FlightDescription | None], float]
+_NAN = math.nan
+
+
+def _lim(fn: Callable[[FlightDescription], float]) -> Getter:
+    return lambda _s, _d, f: _NAN if f is None else fn(f)
+
+
+@dataclass(frozen=True)
+class Series:
+    """One multi-column scalar entity (one TimeSeriesView)."""
+
+    path: str  # relative to plots/<vehicle>/
+    title: str
+    unit: str
+    columns: tuple[tuple[str, Getter], ...]
+    colors: tuple[tuple[int, int, int], ...]
+
+
+RED, GREEN, BLUE, GREY, BLACK, ORANGE, PURPLE = (
+    (220, 40, 40), (40, 160, 60), (40, 90, 220), (150, 150, 150), (30, 30, 30), (240, 140, 20), (150, 60, 200)
+)
+
+
+def _axis_series(q: int, name: str) -> tuple[Series, Series]:
+    pos = Series(
+        f"position/{name}", f"Figure 7: {name} against the reference", "m",
+        (
+            (name, lambda s, _d, _f: s.p_W[q]),
+            (f"{name}_ref", lambda s, _d, _f: s.p_ref_W[q]),
+        ),
+        (BLUE, RED),
+    )
+    vin = Series(
+        f"virtual_input/{name}", f"u_{name} against +-U_{name}", "m/s^2",
+        (
+            (f"u_{name}", lambda s, _d, _f: s.u[q]),
+            (f"lambda_{name}", lambda s, _d, _f: s.lam[q]),
+            (f"+U_{name}", _lim(lambda f: f.U[q])),
+            (f"-U_{name}", _lim(lambda f: -f.U[q])),
+        ),
+        (BLUE, GREEN, GREY, GREY),
+    )
+    return pos, vin
+
+
+_PX, _VX = _axis_series(0, "x")
+_PY, _VY = _axis_series(1, "y")
+_PZ, _VZ = _axis_series(2, "z")
+
+SERIES: tuple[Series, ...] = (
+    Series(
+        "reference_angles", "Figure 5: reference angles against eps(t) and eps_d", "rad",
+        (
+            ("roll_ref", lambda _s, d, _f: d.roll_ref),
+            ("pitch_ref", lambda _s, d, _f: d.pitch_ref),
+            ("eps", lambda s, _d, _f: s.eps_ref),
+            ("eps_d", _lim(lambda f: f.eps_d)),
+        ),
+        (RED, GREEN, BLUE, BLACK),
+    ),
+    Series(
+        "attitude", "Figures 8-9: roll, pitch, yaw against roll_r, pitch_r and +-eps_c", "rad",
+        (
+            ("roll", lambda s, _d, _f: s.roll),
+            ("pitch", lambda s, _d, _f: s.pitch),
+            ("yaw", lambda s, _d, _f: s.yaw),
+            ("roll_r", lambda s, _d, _f: s.roll_r),
+            ("pitch_r", lambda s, _d, _f: s.pitch_r),
+            ("+eps_c", _lim(lambda f: f.eps_c)),
+            ("-eps_c", _lim(lambda f: -f.eps_c)),
+        ),
+        (RED, GREEN, BLUE, ORANGE, PURPLE, GREY, GREY),
+    ),
+    Series(
+        "thrust", "Figure 10: T_r against the reference thrust and its limits", "m/s^2",
+        (
+            ("T_r", lambda s, _d, _f: s.thrust_m_s2),
+            ("T_ref", lambda _s, d, _f: d.thrust_ref_m_s2),
+            ("g-dg", _lim(lambda f: f.g - f.delta_g_m_s2)),
+            ("g+dg", _lim(lambda f: f.g + f.delta_g_m_s2)),
+            ("T_limit", _lim(lambda f: f.thrust_limit_m_s2)),
+        ),
+        (BLUE, RED, GREY, GREY, BLACK),
+    ),
+    _PX, _PY, _PZ, _VX, _VY, _VZ,
+    Series(
+        "error", "Position error ||xi_ref - xi||", "m",
+        (("error", lambda _s, d, _f: d.error_m),),
+        (RED,),
+    ),
+    Series(
+        "iae", "Running IAE (section 5.3)", "m s",
+        (("IAE", lambda _s, d, _f: d.iae_m_s),),
+        (PURPLE,),
+    ),
+    Series(
+        "saturation", "Outer saturation of (40) active", "1",
+        (
+            ("sat_x", lambda s, _d, _f: float(s.saturated[0])),
+            ("sat_y", lambda s, _d, _f: float(s.saturated[1])),
+            ("sat_z", lambda s, _d, _f: float(s.saturated[2])),
+        ),
+        (RED, GREEN, BLUE),
+    ),
+    Series(
+        "timing", "Loop jitter and compute time", "s",
+        (
+            ("jitter", lambda s, _d, _f: s.jitter_s),
+            ("compute", lambda s, _d, _f: s.compute_s),
+        ),
+        (ORANGE, BLUE),
+    ),
+)
+
+LINK_COUNTERS = ("frames_in", "frames_out", "frames_lost", "bad_frames")
+LINK_TIMES = ("rtt_s", "clock_offset_s")
+
+
+def plots_root(vehicle_id: str) -> str:
+    """Entity root of a vehicle's time series."""
+    return f"plots/{vehicle_id}"
+
+
+def world_root(vehicle_id: str) -> str:
+    """Entity root of a vehicle's 3D content."""
+    return f"world/{vehicle_id}"
+
+
+def series_entities(vehicle_id: str) -> tuple[str, ...]:
+    """Entity paths of the per-tick scalar series of one vehicle."""
+    return tuple(f"/{plots_root(vehicle_id)}/{s.path}" for s in SERIES)
+
+
+def entity_rows(vehicle_id: str, n_ticks: int, n_events: int, n_links: int) -> dict[str, int]:
+    """Rows each entity holds in a recording of a flight (static rows included): what tests check."""
+    w, p = world_root(vehicle_id), plots_root(vehicle_id)
+    rows = {
+        "/world": 1,  # ViewCoordinates
+        "/world/room": 1,
+        "/world/anchors": 1,
+        f"/{w}/waypoints": 1,
+        f"/{w}/plan": 1,
+        f"/{w}/vehicle": n_ticks,
+        f"/{w}/vehicle/body": 1,
+        f"/{w}/flown": n_ticks,
+        f"/events/{vehicle_id}": n_events,
+    }
+    for e in series_entities(vehicle_id):
+        rows[e] = n_ticks + 1  # + the static SeriesLines (names, colors)
+    rows[f"/{p}/link/counters"] = n_links + 1
+    rows[f"/{p}/link/times"] = n_links + 1
+    return rows

@@ -1,0 +1,104 @@
+"""Where a dashboard's recording goes: a native viewer, a .rrd file, or a web viewer on loopback."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class SpawnViewer:
+    """Spawn (or reuse) the native Rerun viewer on this machine."""
+
+    port: int = 9876
+
+
+@dataclass(frozen=True)
+class SaveRrd:
+    """Write the recording to a .rrd file."""
+
+    path: Path
+
+
+@dataclass(frozen=True)
+class ServeWeb:
+    """Serve a web viewer on 127.0.0.1 (the rerun CLI with --bind 127.0.0.1, a child process group)."""
+
+    grpc_port: int
+    web_port: int
+
+
+@dataclass(frozen=True)
+class ConnectGrpc:
+    """Send to a viewer or server that already runs (e.g. rerun+http://127.0.0.1:9876/proxy)."""
+
+    url: str
+
+
+DashboardTarget = SpawnViewer | SaveRrd | ServeWeb | ConnectGrpc
+
+
+def rerun_binary() -> str:
+    """The viewer binary shipped inside the rerun-sdk wheel (not the Python wrapper script)."""
+    import rerun_cli
+
+    exe = Path(rerun_cli.__file__).parent / "rerun"
+    return str(exe) if exe.exists() else "rerun"
+
+
+def wait_port(port: int, timeout_s: float = 15.0) -> bool:
+    """Wait until something accepts TCP connections on 127.0.0.1:port."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+                return True
+        except OSError:
+            time.sleep(0.05)
+    return False
+
+
+class LoopbackServer:
+    """`rerun --serve-web --bind 127.0.0.1` as a child in its own process group; stop() kills the group."""
+
+    def __init__(self, grpc_port: int, web_port: int, *, rrd: Path | None = None,
+                 memory_limit: str = "25%", env: dict[str, str] | None = None) -> None:
+        args = [rerun_binary(), "--serve-web", "--bind", "127.0.0.1", "--port", str(grpc_port),
+                "--web-viewer-port", str(web_port), "--server-memory-limit", memory_limit]
+        if rrd is not None:
+            args.append(str(rrd))
+        self.grpc_port, self.web_port = grpc_port, web_port
+        self.proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL, start_new_session=True, env=env)
+
+    @property
+    def grpc_url(self) -> str:
+        """Where an SDK connects: rerun+http://127.0.0.1:<grpc>/proxy."""
+        return f"rerun+http://127.0.0.1:{self.grpc_port}/proxy"
+
+    @property
+    def web_url(self) -> str:
+        """Where a browser opens the viewer connected to this server."""
+        return f"http://127.0.0.1:{self.web_port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{self.grpc_port}%2Fproxy"
+
+    def wait_ready(self, timeout_s: float = 15.0) -> bool:
+        """True once both ports accept connections."""
+        return wait_port(self.grpc_port, timeout_s) and wait_port(self.web_port, timeout_s)
+
+    def stop(self) -> None:
+        """Kill the whole process group (the server and anything it started); idempotent."""
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.proc.wait(3)
+            except subprocess.TimeoutExpired:
+                continue
+            time.sleep(0.1)  # let the rest of the group exit on SIGTERM; SIGKILL whatever remains
