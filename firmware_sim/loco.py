@@ -41,6 +41,9 @@ class LocoTag:
         self.anchors = tuple(tuple(float(c) for c in a) for a in params.anchors)
         self.next_anchor = 0
         self.history: list[deque] = [deque(maxlen=params.gate_history) for _ in self.anchors]
+        self._sum = [0.0] * len(self.anchors)  # running sum and sum of squares of each history
+        self._sumsq = [0.0] * len(self.anchors)
+        self._appends = [0] * len(self.anchors)
         self.measured = 0  # ranges measured
         self.outliers_injected = 0  # ranges that got an outlier bias
         self.rejected = 0  # ranges the gate rejected
@@ -77,12 +80,21 @@ class LocoTag:
         self.measured += 1
         hist = self.history[k]
         accept = True
-        if len(hist) == hist.maxlen:
-            n = len(hist)
-            mean = sum(hist) / n
-            var = sum((h - mean) ** 2 for h in hist) / n
+        n = len(hist)
+        if n == hist.maxlen:
+            mean = self._sum[k] / n
+            var = max(0.0, self._sumsq[k] / n - mean * mean)
             if abs(d - mean) > p.gate_sigmas * math.sqrt(var):
                 accept = False
                 self.rejected += 1
+            old = hist[0]
+            self._sum[k] -= old
+            self._sumsq[k] -= old * old
         hist.append(d)
+        self._sum[k] += d
+        self._sumsq[k] += d * d
+        self._appends[k] += 1
+        if self._appends[k] % 1024 == 0:  # re-sum now and then so rounding cannot build up
+            self._sum[k] = math.fsum(hist)
+            self._sumsq[k] = math.fsum(h * h for h in hist)
         return Range(k, self.anchors[k], d) if accept else None

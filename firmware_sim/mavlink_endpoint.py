@@ -25,7 +25,8 @@ from firmware_sim.link import UdpLink
 from firmware_sim.param_table import ParamTable
 from firmware_sim.params import MAIN_LOOP_HZ
 from firmware_sim.truth_log import TruthLog
-from firmware_sim.vehicle import Vehicle
+from firmware_sim.vehicle import Estimate, Vehicle
+from protocols.frames import flu_to_frd
 from protocols.mavlink_dialect import mavlink, new_codec, reset_parser
 from protocols.setpoint import decode_attitude_target
 from protocols.vehicle_telemetry import attitude_fields, attitude_quaternion_fields, local_position_ned_fields
@@ -156,19 +157,19 @@ class Endpoint:
             min(v.commander.ignored, 65535), min(v.loco.rejected, 65535),
         )
 
-    def _send_attitude(self) -> None:
-        e = self.vehicle.estimate
+    def _send_attitude(self, e: Estimate | None = None) -> None:
+        e = e or self.vehicle.estimate
         a = attitude_fields(e.q_wxyz_WB, e.omega_B)
         self.tx.attitude_send(self.vehicle.time_boot_ms, *a)
 
-    def _send_attitude_quaternion(self) -> None:
-        e = self.vehicle.estimate
+    def _send_attitude_quaternion(self, e: Estimate | None = None) -> None:
+        e = e or self.vehicle.estimate
         q = attitude_quaternion_fields(e.q_wxyz_WB)
-        a = attitude_fields(e.q_wxyz_WB, e.omega_B)
-        self.tx.attitude_quaternion_send(self.vehicle.time_boot_ms, *q, a.rollspeed, a.pitchspeed, a.yawspeed)
+        rates = flu_to_frd(e.omega_B)
+        self.tx.attitude_quaternion_send(self.vehicle.time_boot_ms, *q, *rates)
 
-    def _send_local_position(self) -> None:
-        e = self.vehicle.estimate
+    def _send_local_position(self, e: Estimate | None = None) -> None:
+        e = e or self.vehicle.estimate
         self.tx.local_position_ned_send(self.vehicle.time_boot_ms, *local_position_ned_fields(e.p_W, e.v_W))
 
     def _write_truth(self) -> None:
@@ -272,9 +273,10 @@ class Endpoint:
         if self.mode == "lockstep":
             v.step(self.step_ticks)
             self.counters.lockstep_steps += 1
-            self._send_attitude()
-            self._send_attitude_quaternion()
-            self._send_local_position()
+            e = v.estimate
+            self._send_attitude(e)
+            self._send_attitude_quaternion(e)
+            self._send_local_position(e)
             self._send_due(skip_first=3)
 
     def _on_command(self, msg: mavlink.MAVLink_message) -> None:
