@@ -4,6 +4,7 @@ import math
 import struct
 
 import numpy as np
+import pytest
 from fsim_process import Client, Sim
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -123,17 +124,21 @@ def test_signed_frames_are_accepted():
     ep.link.close()
 
 
-@given(st.binary(max_size=400))
+@pytest.fixture(scope="module")
+def shared_endpoint():
+    ep = make_endpoint(1)
+    yield ep
+    ep.link.close()
+
+
+@given(data=st.binary(max_size=400))
 @settings(max_examples=1500, deadline=None)
-def test_any_bytes_are_survived(data):
-    ep = ENDPOINT
+def test_any_bytes_are_survived(shared_endpoint, data):
+    ep = shared_endpoint
     before = ep.counters.rx_datagrams
     ep.handle_datagram(data)
     assert ep.counters.rx_datagrams == before + 1
     assert ep.counters.rx_handler_errors == 0
-
-
-ENDPOINT = make_endpoint(1)
 
 
 def test_fuzz_over_real_udp_then_fly():
