@@ -37,7 +37,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     request = FlyRequest(
         mission_path=args.mission, link_url=args.link, out_dir=args.out, seed=args.seed,
         sensing="perfect" if args.perfect_sensing else "loco", realtime=args.realtime,
-        lockstep=args.lockstep,
+        lockstep=args.lockstep, connect_timeout_s=args.connect_timeout,
     )
     return fly(request, progress=lambda line: print(line, flush=True))
 
@@ -114,6 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--realtime", action="store_true", help="run the emulator in real time instead of lockstep")
     f.add_argument("--lockstep", action="store_true", default=None,
                    help="the vehicle at --link is an emulator in lockstep mode")
+    f.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to wait for the vehicle (default 10)")
     f.set_defaults(func=cmd_fly)
     _add_dashboard_commands(sub)
     return parser

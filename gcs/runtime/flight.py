@@ -56,6 +56,7 @@ class FlightOptions:
     heartbeat_period_s: float = 1.0
     timesync_period_s: float = 1.0
     link_period_s: float = 1.0  # LinkSample period
+    connect_timeout_s: float = 10.0  # s to wait for the vehicle's first HEARTBEAT
 
 
 @dataclass
@@ -82,6 +83,7 @@ class FlightRunner:
         progress: Callable[[str], None] | None = None,
         interrupted: Callable[[], bool] = lambda: False,
         perf: Callable[[], float] = time.perf_counter,
+        checkpoint: Callable[[float], None] | None = None,
     ) -> None:
         self.link = link
         self.profile = profile
@@ -93,6 +95,7 @@ class FlightRunner:
         self.progress = progress or (lambda _line: None)
         self.interrupted = interrupted
         self.perf = perf
+        self.checkpoint = checkpoint or (lambda _t: None)
         self.telemetry = TelemetryState()
         self.period_s = 1.0 / options.rate_hz
         self.events: list[FlightEvent] = []
@@ -216,6 +219,7 @@ class FlightRunner:
                 s.publish_tick(sample)
             if self.tick % link_every == 0:
                 self._link_sample(t)
+                self.checkpoint(t)  # after the send: the record survives even a SIGKILL
             self._report(t, phase, sample)
             self.tick += 1
             if self._deadlines is not None:
@@ -254,7 +258,7 @@ class FlightRunner:
         """Fly the whole profile; always ends with the motors off (or the link gone)."""
         prof, opt = self.profile, self.opt
         self.event(prof.t_start_s - opt.unlock_s, "phase", "connect")
-        self.link.wait_heartbeat(timeout_s=10.0)
+        self.link.wait_heartbeat(timeout_s=opt.connect_timeout_s)
         self.event(prof.t_start_s - opt.unlock_s, "info", f"vehicle {self.link.vehicle} on {self.link.describe()}")
         # Unlock: the firmware's thrust lock needs a zero-thrust setpoint; it is also the preflight window.
         t0 = prof.t_start_s - opt.unlock_s

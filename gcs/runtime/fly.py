@@ -45,6 +45,7 @@ class FlyRequest:
     realtime: bool = False  # sitl only: run the emulator in real time instead of lockstep
     lockstep: bool | None = None  # other links: the vehicle is a lockstep emulator
     floor_z_m: float | None = None  # None: the mission's (vehicle.floor_z_m)
+    connect_timeout_s: float = 10.0  # s to wait for the vehicle's HEARTBEAT
 
 
 def flight_dir(request: FlyRequest, name: str, wall: Callable[[], float] = time.time) -> Path:
@@ -123,7 +124,8 @@ def fly(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
     reference = FlightReference(result.plan, mission.hover_s)
     profile = FlightProfile(reference, floor_start=start == "floor", floor_z_m=floor_z,
                             max_vertical_acc_m_s2=0.5 * design.U[2])
-    options = FlightOptions(rate_hz=mission.rate_hz, lockstep=lockstep, start=start, floor_z_m=floor_z)
+    options = FlightOptions(rate_hz=mission.rate_hz, lockstep=lockstep, start=start, floor_z_m=floor_z,
+                            connect_timeout_s=request.connect_timeout_s)
     figures = FlightFigures(period_s=1.0 / mission.rate_hz, iae_start_s=reference.t0_s, iae_end_s=reference.tf_s,
                             eps_c=design.eps_c, thrust_limit_m_s2=design.thrust_limit_m_s2, U=design.U)
     clock: Clock = LockstepClock() if lockstep else WallClock()
@@ -132,10 +134,17 @@ def fly(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
     runner = None
     progress(f"flying {mission.name!r} over {url} ({'lockstep' if lockstep else 'real time'}), record in {folder}")
     try:
-        link = open_link(url, tlog_path=folder / "flight.tlog", sitl_options=sitl)
+        link = open_link(url, tlog_path=folder / "flight.tlog", sitl_options=sitl,
+                         connect_timeout_s=request.connect_timeout_s)
+        def checkpoint(t_s: float) -> None:
+            snap = Outcome(exit_code=1, reason=f"in flight (record written at flight time {t_s:.2f} s)")
+            _write_json(folder / "summary.json", _summary(
+                mission, url, lockstep, request, False, snap, figures, runner, link, result,
+                time.monotonic() - wall_start, folder))
+
         with sigint_flag() as interrupted:
             runner = FlightRunner(link, profile, tracker, clock, options, figures,
-                                  progress=progress, interrupted=interrupted)
+                                  progress=progress, interrupted=interrupted, checkpoint=checkpoint)
             outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")

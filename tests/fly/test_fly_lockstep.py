@@ -1,0 +1,95 @@
+"""`gcs fly missions/paper.yaml` in lockstep against the emulator: guarantees, figures, record."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections import Counter
+
+import numpy as np
+
+from tests.fly.conftest import run_fly, summary
+
+
+def test_paper_mission_flies_within_the_guarantees_perfect_sensing(paper_perfect):
+    proc, out = paper_perfect
+    assert proc.returncode == 0, proc.stderr
+    s = summary(out)
+    assert s["completed"]
+    assert s["exit_reason"] == "completed"
+    g = s["guarantees"]
+    assert g["max_abs_roll_r_deg"] <= g["eps_c_deg"]
+    assert g["max_abs_pitch_r_deg"] <= g["eps_c_deg"]
+    assert g["max_thrust_r_m_s2"] <= g["thrust_limit_m_s2"]
+    assert g["within_U"]
+    assert s["tracker_faults"] == {}
+    assert s["iae_window_s"] == [0.0, 20.0]
+    assert s["iae_ticks"] == 2000
+    # Section 5.3 IAE; target <= 0.35 (the paper's simulation: 1.6228).
+    assert s["iae"] <= 0.35
+    assert abs(s["iae_truth"] - s["iae"]) <= 1e-3  # perfect sensing: estimate == truth (to CSV rounding)
+    assert set(s["phases_s"]) >= {"track", "hover", "land"}
+
+
+def test_paper_mission_with_loco_noise_stays_within_bounds(paper_loco):
+    proc, out = paper_loco
+    assert proc.returncode == 0, proc.stderr
+    s = summary(out)
+    g = s["guarantees"]
+    assert g["within_eps_c"]
+    assert g["within_thrust_limit"]
+    assert s["iae_truth"] <= 1.62  # the paper's simulated IAE
+
+
+def test_tlog_is_read_by_mavlogdump_and_matches_the_summary(paper_perfect):
+    _, out = paper_perfect
+    s = summary(out)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pymavlink.tools.mavlogdump", "--dialect", "common", "--types",
+         "SET_ATTITUDE_TARGET,LOCAL_POSITION_NED,ATTITUDE,HEARTBEAT,TIMESYNC", str(out / "flight.tlog")],
+        capture_output=True, text=True, timeout=120, check=True,
+    )
+    counts = Counter(line.split("{")[0].split()[-1] for line in proc.stdout.splitlines() if "{" in line)
+    types_in, types_out = s["link_stats"]["types_in"], s["link_stats"]["types_out"]
+    assert counts["SET_ATTITUDE_TARGET"] == types_out["SET_ATTITUDE_TARGET"]
+    assert counts["LOCAL_POSITION_NED"] == types_in["LOCAL_POSITION_NED"]
+    assert counts["ATTITUDE"] == types_in["ATTITUDE"]
+    assert counts["HEARTBEAT"] == types_in["HEARTBEAT"] + types_out["HEARTBEAT"]
+    assert counts["TIMESYNC"] == types_in.get("TIMESYNC", 0) + types_out.get("TIMESYNC", 0)
+    # Every tick sent exactly one setpoint: ticks + unlock + motors-off setpoints.
+    assert types_out["SET_ATTITUDE_TARGET"] >= s["ticks"]
+
+
+def test_same_seed_same_summary(paper_loco, tmp_path):
+    _, out = paper_loco
+    again = tmp_path / "again"
+    proc = run_fly("missions/paper.yaml", again, "--seed", "3")
+    assert proc.returncode == 0, proc.stderr
+    a, b = summary(out), summary(again)
+    for key in ("loop", "link_stats", "timing"):  # wall-clock figures differ from run to run
+        a.pop(key)
+        b.pop(key)
+    assert a == b
+    t1 = np.loadtxt(out / "truth.csv", delimiter=",", skiprows=1)
+    t2 = np.loadtxt(again / "truth.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(t1, t2)
+
+
+def test_floor_start_takes_off_flies_lands_and_stops_the_motors(tmp_path):
+    out = tmp_path / "floor"
+    proc = run_fly("missions/floor-start.yaml", out, "--perfect-sensing")
+    assert proc.returncode == 0, proc.stderr
+    s = summary(out)
+    assert list(s["phases_s"]) == ["takeoff", "settle", "track", "hover", "land"]
+    truth = np.loadtxt(out / "truth.csv", delimiter=",", skiprows=1)
+    assert truth[0, 3] == 0.0  # on the floor at the start
+    assert truth[:, 3].max() > 1.4  # flew (waypoints at 1.5 m)
+    assert abs(truth[-1, 3]) <= 0.01  # back on the floor
+    np.testing.assert_allclose(truth[-1, 4:7], 0.0, atol=1e-6)  # at rest
+    dump = subprocess.run(
+        [sys.executable, "-m", "pymavlink.tools.mavlogdump", "--dialect", "common", "--types",
+         "SET_ATTITUDE_TARGET", str(out / "flight.tlog")],
+        capture_output=True, text=True, timeout=120, check=True,
+    ).stdout.splitlines()
+    assert "thrust : 0.0" in dump[-1]  # the last setpoint stops the motors
+    assert s["guarantees"]["within_eps_c"]
