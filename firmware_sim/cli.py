@@ -18,7 +18,7 @@ import numpy as np
 from firmware_sim.clock import WallClock
 from firmware_sim.link import LinkError, UdpLink, parse_link_url
 from firmware_sim.mavlink_endpoint import Endpoint, StreamRates
-from firmware_sim.params import LocoParams, SimConfig
+from firmware_sim.params import CommanderParams, LocoParams, SimConfig
 from firmware_sim.truth_log import TruthLog
 from firmware_sim.vehicle import Vehicle
 
@@ -85,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start-position", default="0,0,1", help="X,Y,Z world z-up metres (z ignored on the floor)")
     p.add_argument("--anchors", default=None,
                    help="Loco anchors 'x,y,z;x,y,z;...' world z-up metres, 4..8 (default: 6 around a 4 x 4 x 3 m room)")
+    p.add_argument("--tumble-check", choices=("on", "off"), default="off",
+                   help="the firmware's tumble lock (acc z < 0.5 g for 1 s while flying); default off")
     p.add_argument("--truth-log", default=None, help="write ground truth CSV to this path as the flight goes")
     p.add_argument("--attitude-hz", type=float, default=100.0, help="realtime ATTITUDE(+_QUATERNION) rate")
     p.add_argument("--position-hz", type=float, default=100.0, help="realtime LOCAL_POSITION_NED rate")
@@ -124,7 +126,9 @@ def parse_args(argv: list[str] | None) -> RunOptions:
     sensing = "perfect" if a.noise == "off" else a.sensing
     try:
         loco = LocoParams(anchors=_anchors(a.anchors)) if a.anchors else LocoParams()
-        config = SimConfig(sensing=sensing, start=a.start, start_position_m=_position(a.start_position), loco=loco)
+        commander = CommanderParams(tumble_check=a.tumble_check == "on")
+        config = SimConfig(sensing=sensing, start=a.start, start_position_m=_position(a.start_position), loco=loco,
+                           commander=commander)
     except ValueError as e:
         raise UsageError(f"{e}; fix --start / --start-position") from None
     rates = StreamRates(a.attitude_hz, a.attitude_hz, a.position_hz, a.sys_status_hz, 1.0)

@@ -11,6 +11,9 @@ Watchdog (FW commander.c / supervisor.c), only while flying (the last setpoint h
 - no setpoint for more than 2.0 s -> motors off and Locked; every setpoint is ignored until reboot.
   The supervisor decides this at 25 Hz (``supervisor_tick``), so the lock lands within 40 ms after 2 s.
 
+Tumble check (FW supervisor.c, optional here): while flying, a body-z accelerometer reading below
+0.5 g for 1 s (about 60 deg of tilt, or free fall) or below -0.2 g for 0.1 s locks the vehicle too.
+
 Arming: the CF2 arms by itself at boot; a MAVLink disarm stops the motors until re-armed.
 """
 
@@ -62,6 +65,9 @@ class Commander:
         self._t_last: float | None = None  # s: sim time of the last accepted setpoint
         self.received = 0  # setpoints seen
         self.ignored = 0  # setpoints ignored because Locked
+        self.tumbled = False  # the lock came from the tumble check
+        self._low_since: float | None = None  # s: since when acc z < tumble_acc_z_g
+        self._neg_since: float | None = None  # s: since when acc z < tumble_neg_acc_z_g
 
     def receive(self, sp: FirmwareSetpoint, t_s: float) -> None:
         """A setpoint arrives at sim time t_s."""
@@ -89,8 +95,20 @@ class Commander:
             return WatchdogStage.LEVEL_OUT
         return WatchdogStage.OK
 
-    def supervisor_tick(self, t_s: float) -> None:
-        """The 25 Hz supervisor: lock after lock_after_s without a setpoint while flying."""
+    def supervisor_tick(self, t_s: float, acc_z_g: float = 1.0) -> None:
+        """The 25 Hz supervisor: lock after lock_after_s without a setpoint while flying (and the tumble check)."""
+        p = self.params
+        if p.tumble_check and not self.locked:
+            flying = self.flying() and self.armed
+            self._low_since = (self._low_since if self._low_since is not None else t_s) if (
+                flying and acc_z_g < p.tumble_acc_z_g) else None
+            self._neg_since = (self._neg_since if self._neg_since is not None else t_s) if (
+                flying and acc_z_g < p.tumble_neg_acc_z_g) else None
+            if (self._low_since is not None and t_s - self._low_since >= p.tumble_time_s) or (
+                self._neg_since is not None and t_s - self._neg_since >= p.tumble_neg_time_s
+            ):
+                self.locked = self.tumbled = True
+                return
         if (
             not self.locked
             and self._t_last is not None

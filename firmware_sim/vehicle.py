@@ -224,7 +224,7 @@ class Vehicle:
                 self.control = out
                 self._power(out)
             if tick % SUPERVISOR_EVERY_TICKS == 0:
-                commander.supervisor_tick(t_s)
+                commander.supervisor_tick(t_s, body.acc_B[2] / self.config.vehicle.gravity_m_s2)
             if self.held:
                 if self.control.thrust > 0:
                     self.held = False

@@ -117,3 +117,20 @@ def test_disarm_stops_motors_and_arm_restores():
     v.set_armed(True)
     fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, HOVER16), 0.02)
     assert min(v.motor_commands) > 30000
+
+
+def test_tumble_check_locks_after_1s_of_low_acceleration_only_when_enabled():
+    from firmware_sim.params import CommanderParams
+
+    for enabled in (False, True):
+        v = hovering(z=20.0, commander=CommanderParams(tumble_check=enabled))
+        fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 15000), 0.9)  # ~0.3 g: sinking, not yet 1 s
+        assert not v.commander.locked
+        fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 15000), 0.2)
+        assert v.commander.locked is enabled
+        assert v.commander.tumbled is enabled
+    v = hovering(z=20.0, commander=CommanderParams(tumble_check=True))
+    for _ in range(10):  # short low-thrust bursts of 0.5 s reset the timer
+        fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 15000), 0.5)
+        fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 50000), 0.2)
+    assert not v.commander.locked
