@@ -16,6 +16,7 @@ counted and dropped. Nothing a peer sends can raise out of ``handle_datagram``.
 
 from __future__ import annotations
 
+import math
 import select
 from dataclasses import dataclass
 
@@ -283,7 +284,9 @@ class Endpoint:
         cmd = msg.command
         result = mavlink.MAV_RESULT_ACCEPTED
         reboot = False
-        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+        if not math.isfinite(msg.param1):
+            result = mavlink.MAV_RESULT_DENIED
+        elif cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             self.vehicle.set_armed(msg.param1 >= 0.5)
         elif cmd == mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
             if round(msg.param1) == 1:

@@ -14,7 +14,7 @@ from firmware_sim.link import UdpLink, parse_link_url
 from firmware_sim.mavlink_endpoint import Endpoint
 from firmware_sim.params import SimConfig
 from firmware_sim.vehicle import Vehicle
-from protocols.mavlink_dialect import new_codec
+from protocols.mavlink_dialect import mavlink, new_codec
 from protocols.thrust import ThrustCurve
 
 HOVER01 = ThrustCurve().hover_thrust16 / 65535
@@ -106,6 +106,24 @@ def test_nan_setpoints_are_rejected_without_stepping():
     assert ep.counters.setpoints_rejected == 2
     assert ep.counters.lockstep_steps == 0
     assert ep.vehicle.tick == 0
+    ep.link.close()
+
+
+def test_nan_command_is_denied_and_changes_nothing():
+    ep = make_endpoint()
+    ep.link.peer = ep.link.local_address  # read our own replies
+    tx = new_codec(255, 190)
+    for cmd in (400, 246):
+        ep.handle_datagram(bytes(tx.command_long_encode(1, 1, cmd, 0, float("nan"), 0, 0, 0, 0, 0, 0).pack(tx)))
+    assert ep.vehicle.commander.armed
+    assert ep.vehicle.boots == 1
+    rx = new_codec(1, 1)
+    acks = []
+    while (got := ep.link.recv()) is not None:
+        acks += [m for m in rx.parse_buffer(got[0]) or [] if m.get_type() == "COMMAND_ACK"]
+    denied = mavlink.MAV_RESULT_DENIED
+    assert [(a.command, a.result) for a in acks] == [(400, denied), (246, denied)]
+    assert ep.counters.rx_handler_errors == 0
     ep.link.close()
 
 
