@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import resource
 import signal
 import threading
 import time
@@ -200,6 +201,12 @@ def _summary(mission: Any, url: str, lockstep: bool, request: FlyRequest, is_sit
     data["loop"] = loop
     if link is not None:
         data["link_stats"] = {**link.stats.as_dict(), "timesync": link.timesync.report()}
-    data["timing"] = {"wall_time_s": wall_s, "plan_time_s": result.report.plan_time_s}
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    data["timing"] = {
+        "wall_time_s": wall_s,
+        "plan_time_s": result.report.plan_time_s,
+        "cpu_ground_station_s": me.ru_utime + me.ru_stime,  # this process, imports and planning included
+        "cpu_emulator_s": kids.ru_utime + kids.ru_stime,  # finished children (the sitl emulator)
+    }
     data["design"] = {"eps_c_deg": math.degrees(result.design.eps_c), "U_m_s2": list(result.design.U)}
     return data
