@@ -109,7 +109,9 @@ class Vehicle:
     def reboot(self) -> None:
         """MAVLink reboot: a fresh firmware boot (thrust lock, watchdog, estimator, PIDs); physics goes on."""
         if not self.held:
+            self.motor_commands = (0, 0, 0, 0)
             self.motors.set_commands(0, 0, 0, 0)
+        self.control = ZERO_OUTPUT
         self._boot()
 
     # ---- inputs --------------------------------------------------------------------------------
@@ -213,8 +215,6 @@ class Vehicle:
             if not perfect:
                 self._loco_tick(tick)
             if tick % PID_EVERY_TICKS == 0:
-                if commander is not self.commander:
-                    commander = self.commander
                 sp = commander.active(t_s)
                 att = quat_to_firmware_euler_deg(body.qw, body.qx, body.qy, body.qz)
                 self.ctrl_state, out = controller_step(
