@@ -192,6 +192,8 @@ def test_udpout_connect_sends_first():
         (["--step-ms", "0"], "--step-ms"),
         (["--anchors", "0,0,0;1,1,1"], "--anchors"),
         (["--anchors", "0,0,x;1,1,1"], "--anchors"),
+        (["--truth-log", "/nonexistent-dir/truth.csv"], "--truth-log"),
+        (["--connect", "udpout:127.0.0.1:0"], "udpout"),
     ],
 )
 def test_user_errors_print_one_line(args, needle):
