@@ -273,3 +273,37 @@ def test_custom_anchors_from_the_command_line():
     finally:
         c.close()
         assert sim.stop() == 0
+
+
+def test_a_position_controller_on_the_ground_station_flies_it_with_loco(tmp_path):
+    """Take off from the floor and hold (0.5, -0.5, 1) m, closing the loop on the reported estimate."""
+    curve = ThrustCurve()
+    log = tmp_path / "truth.csv"
+    sim = Sim("--listen", "udpin:127.0.0.1:0", "--start", "floor", "--start-position", "0,0,0", "--seed", "5",
+              "--truth-log", str(log))
+    c = Client(sim.port)
+    try:
+        c.hello()
+        got = c.step(thrust16=0)
+        ref = (0.5, -0.5, 1.0)
+        errs = []
+        for k in range(1000):  # 10 s at 100 Hz
+            lp = got["LOCAL_POSITION_NED"]
+            p = (lp.x, -lp.y, -lp.z)  # NED -> world z-up (protocols.frames.ned_to_world)
+            v = (lp.vx, -lp.vy, -lp.vz)
+            a = [2.5 * (r - pi) - 2.5 * vi for r, pi, vi in zip(ref, p, v, strict=True)]
+            a[2] += 9.81
+            t = math.sqrt(sum(x * x for x in a))
+            theta = math.atan2(a[0], a[2])  # paper pitch: nose down accelerates along +x (yaw 0)
+            phi = math.asin(max(-1.0, min(1.0, -a[1] / t)))  # paper roll: right side down accelerates along -y
+            got = c.step(roll_rad=phi, pitch_rad=theta, thrust16=curve.thrust16(t)[0])
+            if k >= 700:
+                errs.append(math.dist(p, ref))
+        assert sum(errs) / len(errs) < 0.25  # the estimate it reports sits at the reference ...
+    finally:
+        c.close()
+        assert sim.stop() == 0
+    truth = np.loadtxt(log, delimiter=",", skiprows=1)[-300:, 1:4]  # last 3 s
+    dist = np.linalg.norm(truth - np.array(ref), axis=1)
+    assert dist.mean() < 0.15  # ... and so does the vehicle, within Loco precision
+    assert dist.max() < 0.3
