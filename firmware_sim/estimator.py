@@ -1,14 +1,18 @@
-"""Onboard position/velocity estimator: an extended Kalman filter fusing Loco ranges with the IMU.
+"""Onboard estimator: an error-state extended Kalman filter fusing Loco ranges with the IMU.
 
-As in FW kalman_core: the accelerometer (specific force, body frame, averaged over the interval and
-rotated by the attitude) drives a 100 Hz prediction with process noise procNoiseAcc_xy = 0.5,
-procNoiseAcc_z = 1.0; each TWR range is a scalar update with h = (p - anchor) / |p - anchor| and
-innovation d_meas - |p - anchor|, measurement std 0.25 m.
+As in FW kalman_core (the default estimator with the Loco deck):
+- nominal state: position p_W, velocity v_W (world z-up) and the attitude quaternion q_WB;
+  error state (9): dp, dv, and a small rotation e (body frame) of the attitude;
+- prediction at 100 Hz with the gyro and accelerometer averaged over the interval: the attitude
+  is integrated from the gyro, the specific force is rotated into the world and gravity removed;
+  F couples the attitude error to the velocity through -R [f]x, which is how the ranges end up
+  correcting roll and pitch (and, while accelerating, yaw);
+- process noise procNoiseAcc_xy = 0.5, procNoiseAcc_z = 1.0 [m/s^2], measNoiseGyro = 0.1 rad/s;
+- each TWR range: scalar update with h = (p - anchor) / |p - anchor|, innovation d - |p - anchor|,
+  std 0.25 m; the attitude error is folded into the quaternion after each update (error reset).
 
-Simplifications (documented in docs/firmware_sim.md): the state is position and velocity in the
-world frame (6 states; the firmware keeps body velocity and attitude error states too), and the
-attitude is taken from the IMU attitude filter, modelled as exact. State and covariance are numpy
-arrays; the filter runs at 100 Hz + one update per range, off the 1 kHz hot path.
+Simplification: velocity is kept in the world frame (the firmware keeps it in the body frame; the
+two are equivalent to first order). numpy, off the 1 kHz hot path (100 Hz + 200 ranges/s).
 """
 
 from __future__ import annotations
@@ -19,67 +23,129 @@ import numpy as np
 
 from firmware_sim.params import EstimatorParams
 
+_I3 = np.eye(3)
 
-class PositionEkf:
-    """x = [p_W (3), v_W (3)], world z-up, SI units."""
+
+def _skew(x: float, y: float, z: float) -> np.ndarray:
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def quat_to_rot(qw: float, qx: float, qy: float, qz: float) -> np.ndarray:
+    """R_WB of a unit quaternion (w, x, y, z)."""
+    return np.array(
+        [
+            [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)],
+            [2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)],
+            [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)],
+        ]
+    )
+
+
+def quat_mul_rotvec(q: tuple[float, float, float, float], rx: float, ry: float, rz: float) -> tuple:
+    """q * exp(r / 2) for a body-frame rotation vector r [rad], normalised."""
+    qw, qx, qy, qz = q
+    a = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if a < 1e-12:
+        return q
+    c = math.cos(0.5 * a)
+    s = math.sin(0.5 * a) / a
+    dx, dy, dz = rx * s, ry * s, rz * s
+    w = qw * c - qx * dx - qy * dy - qz * dz
+    x = qw * dx + qx * c + qy * dz - qz * dy
+    y = qw * dy - qx * dz + qy * c + qz * dx
+    z = qw * dz + qx * dy - qy * dx + qz * c
+    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    return (w * n, x * n, y * n, z * n)
+
+
+class NavEkf:
+    """Position, velocity and attitude from Loco ranges + IMU. SI units, world z-up, body FLU."""
 
     def __init__(
-        self, params: EstimatorParams, p0_W: tuple[float, float, float], range_std_m: float, g: float
+        self,
+        params: EstimatorParams,
+        p0_W: tuple[float, float, float],
+        q0_wxyz: tuple[float, float, float, float],
+        range_std_m: float,
+        g: float,
     ) -> None:
         self.params = params
         self.g = g
         self.range_var = range_std_m * range_std_m
-        self.x = np.array([*p0_W, 0.0, 0.0, 0.0], dtype=float)
-        self.P = np.diag([params.initial_pos_std_m**2] * 3 + [params.initial_vel_std_m_s**2] * 3)
+        self.p = np.array(p0_W, dtype=float)
+        self.v = np.zeros(3)
+        self.q = tuple(float(c) for c in q0_wxyz)
+        self.P = np.diag(
+            [params.initial_pos_std_m**2] * 3
+            + [params.initial_vel_std_m_s**2] * 3
+            + [params.initial_att_std_rad**2] * 3
+        )
         self.updates = 0
+        self._F = np.eye(9)
+        self._dt = -1.0
+        self._Q = np.zeros(9)
 
-    def predict(self, acc_W: tuple[float, float, float], dt: float) -> None:
-        """Propagate by dt [s] with the measured specific force rotated to the world frame [m/s^2]."""
-        x = self.x
-        ax, ay, az = acc_W[0], acc_W[1], acc_W[2] - self.g
-        h = 0.5 * dt * dt
-        x[0] += x[3] * dt + ax * h
-        x[1] += x[4] * dt + ay * h
-        x[2] += x[5] * dt + az * h
-        x[3] += ax * dt
-        x[4] += ay * dt
-        x[5] += az * dt
-        P = self.P
-        # F = [[I, dt I], [0, I]]: F P F^T in blocks.
-        Ppp, Ppv, Pvp, Pvv = P[:3, :3], P[:3, 3:], P[3:, :3], P[3:, 3:]
-        new_pp = Ppp + dt * (Ppv + Pvp) + dt * dt * Pvv
-        new_pv = Ppv + dt * Pvv
-        P[:3, :3] = new_pp
-        P[:3, 3:] = new_pv
-        P[3:, :3] = new_pv.T
-        qxy, qz = self.params.proc_noise_acc_xy, self.params.proc_noise_acc_z
-        idx = np.arange(6)
-        pos_xy, pos_z = (qxy * dt * dt) ** 2, (qz * dt * dt) ** 2
-        vel_xy, vel_z = (qxy * dt) ** 2, (qz * dt) ** 2
-        P[idx, idx] += np.array([pos_xy, pos_xy, pos_z, vel_xy, vel_xy, vel_z])
+    def _set_dt(self, dt: float) -> None:
+        prm = self.params
+        qxy, qz = prm.proc_noise_acc_xy, prm.proc_noise_acc_z
+        qa = (prm.meas_noise_gyro_rad_s * dt) ** 2
+        self._Q = np.array(
+            [(qxy * dt * dt) ** 2, (qxy * dt * dt) ** 2, (qz * dt * dt) ** 2,
+             (qxy * dt) ** 2, (qxy * dt) ** 2, (qz * dt) ** 2, qa, qa, qa]
+        )
+        self._F[0:3, 3:6] = np.eye(3) * dt
+        self._dt = dt
+
+    def predict(self, gyro_B: tuple[float, float, float], f_B: tuple[float, float, float], dt: float) -> None:
+        """Propagate by dt [s] with mean body rates [rad/s] and mean specific force [m/s^2] over dt."""
+        R = quat_to_rot(*self.q)
+        f = np.array(f_B, dtype=float)
+        a = R @ f
+        a[2] -= self.g
+        self.p += self.v * dt + 0.5 * dt * dt * a
+        self.v += a * dt
+        wx, wy, wz = gyro_B[0] * dt, gyro_B[1] * dt, gyro_B[2] * dt
+        self.q = quat_mul_rotvec(self.q, wx, wy, wz)
+        if dt != self._dt:
+            self._set_dt(dt)
+        Rf = R @ _skew(*f_B)
+        F = self._F
+        F[0:3, 6:9] = (-0.5 * dt * dt) * Rf
+        F[3:6, 6:9] = -dt * Rf
+        F[6:9, 6:9] = _I3 - _skew(wx, wy, wz)
+        P = F @ self.P @ F.T
+        P += P.T  # keep it symmetric (the range updates do not)
+        P *= 0.5
+        P.flat[::10] += self._Q
+        self.P = P
 
     def update_range(self, anchor_W: tuple[float, float, float], distance_m: float) -> None:
-        """Scalar range update (FW mm_distance.c)."""
-        x = self.x
-        dx, dy, dz = x[0] - anchor_W[0], x[1] - anchor_W[1], x[2] - anchor_W[2]
+        """Scalar range update (FW mm_distance.c), then the attitude error reset."""
+        p = self.p
+        dx, dy, dz = p[0] - anchor_W[0], p[1] - anchor_W[1], p[2] - anchor_W[2]
         pred = math.sqrt(dx * dx + dy * dy + dz * dz)
         if pred < 1e-6:
             return
-        hv = np.array([dx / pred, dy / pred, dz / pred])
+        h = np.array([dx / pred, dy / pred, dz / pred])
         P = self.P
-        PHt = P[:, :3] @ hv
-        S = float(hv @ PHt[:3]) + self.range_var
+        PHt = P[:, :3] @ h
+        S = float(h @ PHt[:3]) + self.range_var
         K = PHt / S
-        x += K * (distance_m - pred)
+        dxs = K * (distance_m - pred)
+        self.p += dxs[0:3]
+        self.v += dxs[3:6]
+        self.q = quat_mul_rotvec(self.q, float(dxs[6]), float(dxs[7]), float(dxs[8]))
         P -= np.outer(K, PHt)
-        P += P.T
-        P *= 0.5
         self.updates += 1
 
     def position(self) -> tuple[float, float, float]:
         """Estimated p_W [m]."""
-        return (float(self.x[0]), float(self.x[1]), float(self.x[2]))
+        return (float(self.p[0]), float(self.p[1]), float(self.p[2]))
 
     def velocity(self) -> tuple[float, float, float]:
         """Estimated v_W [m/s]."""
-        return (float(self.x[3]), float(self.x[4]), float(self.x[5]))
+        return (float(self.v[0]), float(self.v[1]), float(self.v[2]))
+
+    def quaternion(self) -> tuple[float, float, float, float]:
+        """Estimated q_WB (w, x, y, z)."""
+        return self.q

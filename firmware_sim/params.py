@@ -101,7 +101,7 @@ class LocoParams:
 
     anchors: tuple[tuple[float, float, float], ...] = field(default_factory=default_anchors)  # m, world
     range_period_s: float = 0.005  # s: one TWR exchange every 5 ms, anchors polled round-robin
-    range_noise_std_m: float = 0.35  # m: Gaussian noise of one range (tuned: ~10 cm 3D RMS position error)
+    range_noise_std_m: float = 0.25  # m: Gaussian noise of one range (= the EKF's 0.25 m; gives ~10 cm 3D RMS)
     outlier_prob: float = 0.02  # 1: probability that one range is an outlier
     outlier_min_m: float = 0.5  # m: outliers add a uniform positive bias (multipath) from min ...
     outlier_max_m: float = 3.0  # m: ... to max
@@ -120,6 +120,10 @@ class EstimatorParams:
     initial_pos_std_m: float = 1.0  # m: initial position std dev (FW stdDevInitialPosition_xy ~ 100 m; smaller
     # here because the emulator starts the filter at the known start point, like a reset at the pad)
     initial_vel_std_m_s: float = 0.01  # m/s: initial velocity std dev (FW stdDevInitialVelocity)
+    initial_att_std_rad: float = 0.01  # rad: initial attitude error std dev (FW stdDevInitialAttitude_rollpitch)
+    meas_noise_gyro_rad_s: float = 0.1  # rad/s: gyro noise the EKF assumes (FW measNoiseGyro_rollpitch)
+    gyro_noise_std_deg_s: float = 0.3  # deg/s: white noise on each 1 kHz gyro sample, before the 80 Hz
+    # low-pass (BMI088 noise density 0.014 deg/s/sqrt(Hz) over ~500 Hz); Loco sensing only
 
 
 @dataclass(frozen=True)

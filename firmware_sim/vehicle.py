@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from firmware_sim.commander import Commander, WatchdogStage
-from firmware_sim.estimator import PositionEkf
+from firmware_sim.estimator import NavEkf
 from firmware_sim.filters import Lpf2p
 from firmware_sim.loco import LocoTag
 from firmware_sim.mixer import mix
@@ -99,8 +99,12 @@ class Vehicle:
         self.commander = Commander(self.config.commander)
         b = self.body
         cfg = self.config
-        self.ekf = PositionEkf(cfg.estimator, (b.px, b.py, b.pz), cfg.loco.ekf_range_std_m, cfg.vehicle.gravity_m_s2)
+        self.ekf = NavEkf(
+            cfg.estimator, (b.px, b.py, b.pz), (b.qw, b.qx, b.qy, b.qz), cfg.loco.ekf_range_std_m,
+            cfg.vehicle.gravity_m_s2,
+        )
         self._acc_sum = [0.0, 0.0, 0.0]
+        self._gyro_sum = [0.0, 0.0, 0.0]
         for f, w in zip(self.gyro_f, (b.wx, b.wy, b.wz), strict=True):
             f.reset(w * _RAD2DEG)
         self.gyro_deg_s = (b.wx * _RAD2DEG, b.wy * _RAD2DEG, b.wz * _RAD2DEG)
@@ -152,50 +156,53 @@ class Vehicle:
     def estimate(self) -> Estimate:
         """The vehicle's own estimate: the EKF (Loco) or the truth (perfect sensing)."""
         b = self.body
-        q = (b.qw, b.qx, b.qy, b.qz)
         om = (self.gyro_deg_s[0] / _RAD2DEG, self.gyro_deg_s[1] / _RAD2DEG, self.gyro_deg_s[2] / _RAD2DEG)
         if self.perfect:
-            return Estimate(self.t_s, (b.px, b.py, b.pz), (b.vx, b.vy, b.vz), q, om)
-        return Estimate(self.t_s, self.ekf.position(), self.ekf.velocity(), q, om)
+            return Estimate(self.t_s, (b.px, b.py, b.pz), (b.vx, b.vy, b.vz), (b.qw, b.qx, b.qy, b.qz), om)
+        return Estimate(self.t_s, self.ekf.position(), self.ekf.velocity(), self.ekf.quaternion(), om)
 
     def watchdog_stage(self) -> WatchdogStage:
         """Watchdog stage now."""
         return self.commander.stage(self.t_s)
 
     def _attitude_deg(self) -> tuple[float, float, float]:
-        b = self.body
-        return quat_to_firmware_euler_deg(b.qw, b.qx, b.qy, b.qz)
+        if self.perfect:
+            b = self.body
+            return quat_to_firmware_euler_deg(b.qw, b.qx, b.qy, b.qz)
+        return quat_to_firmware_euler_deg(*self.ekf.q)
 
     # ---- the 1 kHz loop ------------------------------------------------------------------------
-    def _loco_tick(self, tick: int) -> None:
+    def _loco_tick(self, tick: int, gyro_deg_s: tuple[float, float, float]) -> None:
         b = self.body
         ax, ay, az = b.acc_B
         s = self._acc_sum
         s[0] += ax
         s[1] += ay
         s[2] += az
+        gs = self._gyro_sum
+        gs[0] += gyro_deg_s[0]
+        gs[1] += gyro_deg_s[1]
+        gs[2] += gyro_deg_s[2]
         if tick % ESTIMATOR_PREDICT_EVERY_TICKS == 0:
             n = ESTIMATOR_PREDICT_EVERY_TICKS
             std = self.config.estimator.accel_noise_std_m_s2 / math.sqrt(n)
-            nz = self._acc_noise()
-            fx, fy, fz = s[0] / n + std * nz[0], s[1] / n + std * nz[1], s[2] / n + std * nz[2]
+            nz = self._noise3()
+            f_B = (s[0] / n + std * nz[0], s[1] / n + std * nz[1], s[2] / n + std * nz[2])
+            k = 1.0 / (n * _RAD2DEG)
+            w_B = (gs[0] * k, gs[1] * k, gs[2] * k)
             s[0] = s[1] = s[2] = 0.0
-            qw, qx, qy, qz = b.qw, b.qx, b.qy, b.qz
-            acc_W = (
-                (1 - 2 * (qy * qy + qz * qz)) * fx + 2 * (qx * qy - qw * qz) * fy + 2 * (qx * qz + qw * qy) * fz,
-                2 * (qx * qy + qw * qz) * fx + (1 - 2 * (qx * qx + qz * qz)) * fy + 2 * (qy * qz - qw * qx) * fz,
-                2 * (qx * qz - qw * qy) * fx + 2 * (qy * qz + qw * qx) * fy + (1 - 2 * (qx * qx + qy * qy)) * fz,
-            )
-            self.ekf.predict(acc_W, n * TICK_S)
+            gs[0] = gs[1] = gs[2] = 0.0
+            self.ekf.predict(w_B, f_B, n * TICK_S)
         if tick % self._range_every == 0:
             r = self.loco.measure(b.px, b.py, b.pz)
             if r is not None:
                 self.ekf.update_range(r.anchor_W, r.distance_m)
 
-    def _acc_noise(self) -> tuple[float, float, float]:
+    def _noise3(self) -> tuple[float, float, float]:
+        """Three standard normal numbers, drawn in blocks (deterministic for a seed)."""
         buf = self._accbuf
         if not buf:
-            buf.extend(self.rng.standard_normal(3 * 256).tolist())
+            buf.extend(self.rng.standard_normal(3 * 1024).tolist())
         return (buf.pop(), buf.pop(), buf.pop())
 
     def step(self, n_ticks: int = 1) -> None:
@@ -207,16 +214,29 @@ class Vehicle:
         perfect = self.perfect
         d = self.config.vehicle.arm_m / math.sqrt(2.0)
         k = self.config.vehicle.torque_to_thrust_m
+        gstd = self.config.estimator.gyro_noise_std_deg_s
+        noise3 = self._noise3
+        ekf = self.ekf
         for _ in range(n_ticks):
             tick = self.tick
             t_s = tick * TICK_S
-            gyro = (gf0.apply(body.wx * _RAD2DEG), gf1.apply(body.wy * _RAD2DEG), gf2.apply(body.wz * _RAD2DEG))
+            if perfect:
+                gyro = (gf0.apply(body.wx * _RAD2DEG), gf1.apply(body.wy * _RAD2DEG), gf2.apply(body.wz * _RAD2DEG))
+            else:
+                n0, n1, n2 = noise3()
+                gyro = (
+                    gf0.apply(body.wx * _RAD2DEG + gstd * n0),
+                    gf1.apply(body.wy * _RAD2DEG + gstd * n1),
+                    gf2.apply(body.wz * _RAD2DEG + gstd * n2),
+                )
+                self._loco_tick(tick, gyro)
             self.gyro_deg_s = gyro
-            if not perfect:
-                self._loco_tick(tick)
             if tick % PID_EVERY_TICKS == 0:
                 sp = commander.active(t_s)
-                att = quat_to_firmware_euler_deg(body.qw, body.qx, body.qy, body.qz)
+                if perfect:
+                    att = quat_to_firmware_euler_deg(body.qw, body.qx, body.qy, body.qz)
+                else:
+                    att = quat_to_firmware_euler_deg(*ekf.q)
                 self.ctrl_state, out = controller_step(
                     self.ctrl_state, self.gains, sp.roll_deg, sp.pitch_deg, sp.yaw_rate_deg_s, sp.thrust16, att, gyro,
                     PID_DT_S,

@@ -83,7 +83,7 @@ def test_gate_rejects_outliers_4_sigma_from_history():
 def test_still_vehicle_precision_matches_default_configuration():
     e = still_errors()
     rms3d = math.sqrt((e**2).sum(axis=1).mean())
-    # Default: 0.35 m range noise, 6 anchors, 200 ranges/s -> about 10 cm (the paper's Loco precision).
+    # Default: 0.25 m range noise, 6 anchors, 200 ranges/s -> about 10 cm (the paper's Loco precision).
     assert 0.06 < rms3d < 0.15
     assert np.all(np.abs(e.mean(axis=0)) < 0.06)
     assert np.all(e.std(axis=0) > 0.02)
@@ -103,3 +103,28 @@ def test_perfect_sensing_reports_the_truth():
     assert v.estimate.p_W == v.truth.p_W
     assert v.estimate.v_W == v.truth.v_W
     assert v.loco.measured == 0
+
+
+def test_attitude_estimate_is_close_and_is_what_control_uses():
+    from fsim_helpers import HOVER16, euler_deg, hovering
+
+    from firmware_sim.vehicle import quat_to_firmware_euler_deg
+    from protocols.frames import euler_zyx_to_quat_wxyz
+
+    v = hovering(seed=2, sensing="loco")
+    errs = []
+    for _ in range(300):
+        v.submit_setpoint(FirmwareSetpoint(3.0, -2.0, 10.0, HOVER16))
+        v.step(10)
+        est = quat_to_firmware_euler_deg(*v.estimate.q_wxyz_WB)
+        errs.append(np.subtract(est, euler_deg(v)))
+    e = np.abs(np.array(errs))
+    assert e[:, :2].max() < 1.5  # roll, pitch within 1.5 deg
+    assert e[:, :2].mean() > 0.01  # ... but not the truth itself
+    # Corrupt the estimate by +5 deg of roll: the controller levels the *estimate*, so the vehicle
+    # really rolls to about -5 deg. Control reads the estimate, never the truth.
+    v = hovering(seed=2, sensing="loco")
+    truth_roll0 = euler_deg(v)[0]
+    v.ekf.q = euler_zyx_to_quat_wxyz(math.radians(5.0), 0.0, 0.0)
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, HOVER16), 0.6)
+    assert euler_deg(v)[0] < truth_roll0 - 3.0

@@ -116,5 +116,5 @@ def _flight(seed: int) -> tuple:
 def test_same_seed_same_flight_bit_for_bit():
     a, b, c = _flight(7), _flight(7), _flight(8)
     assert a == b
-    assert a[0] == c[0]  # the truth does not depend on sensing noise (attitude control uses the true attitude)
-    assert a[1] != c[1]  # ... but the estimate does
+    assert a[0] != c[0]  # another seed: other sensor noise, so another flight (control uses the estimate)
+    assert a[1] != c[1]
