@@ -2,8 +2,10 @@
 
 What the .tlog holds is the wire, so a tick is rebuilt as far as the wire allows (docs/dashboards.md):
 - one SET_ATTITUDE_TARGET sent by the ground station = one tick: roll_r, pitch_r, yaw rate, thrust16;
+  its time_boot_ms is tick * period (gcs fly), which gives the tick index; setpoints sent in the
+  phases connect (lockstep priming), motors_off and done are not loop ticks and are skipped;
 - the vehicle state of that tick: the latest ATTITUDE and LOCAL_POSITION_NED received before it;
-- flight time: t_first_s + k / rate_hz (summary.json), the loop being fixed-rate;
+- flight time: t_first_s + k / rate_hz (summary.json, else the first event's time): a fixed-rate loop;
 - reference, eps(t): plan.json through FlightReference (rest before the plan, hover after it);
 - u_q, lambda_q, saturation flags, fault, T_r: the tracker recomputed on that reference and state;
 - jitter: the tlog timestamps against the fixed-rate deadlines (0 for a lockstep flight); compute: NaN.
@@ -28,6 +30,7 @@ _TS = struct.Struct(">Q")
 MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_SET_ATTITUDE_TARGET = 82
+NOT_TICK_PHASES = ("connect", "motors_off", "done")  # setpoints gcs fly sends without a TickSample
 
 
 class FlightDirError(GcsError):
@@ -200,6 +203,11 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     tracker = Tracker(design, ThrustCurve(float(summary.get("mass_kg", DEFAULT_MASS_KG))),
                       yaw_rate_r=math.radians(float(summary.get("yaw_rate_deg_s", 0.0))))
     ref = FlightReference(plan, float(summary.get("hover_s", 0.0)))
+    if mission is not None:  # the whole profile gcs fly flew: take-off, plan, hover, landing
+        from gcs.runtime.profile import FlightProfile
+
+        ref = FlightProfile(ref, floor_start=mission.vehicle.start == "floor", floor_z_m=mission.vehicle.floor_z_m,
+                            max_vertical_acc_m_s2=0.5 * design.U[2])
     g = design.g
     nan3 = (math.nan, math.nan, math.nan)
     att = (math.nan, math.nan, math.nan)
@@ -217,18 +225,20 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
         elif mid == MSG_LOCAL_POSITION_NED:
             p_W, v_W = world_state_from_local_position_ned(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
         elif mid == MSG_SET_ATTITUDE_TARGET:
-            k = len(ticks)
+            k = round(msg.time_boot_ms * rate / 1000.0)  # gcs fly stamps setpoints with tick * period
             t = t_first + k / rate
-            ts0 = ts if ts0 is None else ts0
+            ts0 = ts - round(k / rate * 1e6) if ts0 is None else ts0
             while phase_i + 1 < len(phases) and phases[phase_i + 1][0] <= t + 1e-9:
                 phase_i += 1
+            phase = phases[phase_i][1] if phase_i >= 0 else str(summary.get("phase", "track"))
+            if phase in NOT_TICK_PHASES:
+                continue  # the lockstep priming setpoint and the motors-off setpoints are not loop ticks
             r_ned = quat_wxyz_to_euler_zyx(tuple(msg.q))
             roll_r, pitch_r, _ = mavlink_euler_to_paper(*r_ned)
             rs = ref.sample(t)
             cmd = tracker.command(rs, VehicleState(vehicle_t, p_W, v_W, *att))
             ticks.append(TickSample(
-                tick=k, t_s=t, vehicle_time_s=vehicle_t,
-                phase=phases[phase_i][1] if phase_i >= 0 else str(summary.get("phase", "track")),
+                tick=k, t_s=t, vehicle_time_s=vehicle_t, phase=phase,
                 p_W=p_W, v_W=v_W, roll=att[0], pitch=att[1], yaw=att[2],
                 p_ref_W=rs.p_W, v_ref_W=rs.v_W, a_ref_W=rs.a_W, eps_ref=angle_bound(*acc_vector(*rs.a_W, g)),
                 roll_r=roll_r, pitch_r=pitch_r, yaw_rate_r=-msg.body_yaw_rate,

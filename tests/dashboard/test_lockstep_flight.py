@@ -1,0 +1,128 @@
+"""A real lockstep `gcs fly` (emulator child process, ~2 s) with the Zenoh and Rerun sinks plugged in.
+
+`gcs fly --dashboard` is not wired yet, so the test hands the sinks to the real FlightRunner by
+wrapping the class gcs.runtime.fly uses: the flight, the link, the emulator and the folder are real.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+from pathlib import Path
+
+import pytest
+from rrd_read import rrd_rows
+
+import gcs.runtime.fly as fly_mod
+from gcs.dashboard.flight_dir import load_flight_dir, read_tlog
+from gcs.dashboard.recorder import RerunDashboard
+from gcs.dashboard.series import entity_rows
+from gcs.dashboard.target import SaveRrd
+from gcs.mission import load_mission
+from gcs.planning import plan_mission
+from gcs.telemetry import TelemetryConfig
+from gcs.telemetry.flight import flight_description_from_result
+from gcs.telemetry.subscriber import BusSubscriber
+from gcs.telemetry.zenoh_pub import ZenohPublisher
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+MISSION = ROOT / "missions" / "floor-start.yaml"
+
+
+@pytest.fixture(scope="module")
+def lockstep_flight(rerun_home, tmp_path_factory, monkeypatch_module):
+    folder = tmp_path_factory.mktemp("fly") / "flight"
+    live = folder.parent / "live.rrd"
+    port = free_port()
+    mission = load_mission(MISSION)
+    desc = flight_description_from_result(plan_mission(mission), "cf1")
+    pub = ZenohPublisher(TelemetryConfig.loopback_publisher(port), "cf1")
+    sub = BusSubscriber(TelemetryConfig.loopback_subscriber(port))
+    assert pub.wait_for_subscriber(10.0)
+    board = RerunDashboard(SaveRrd(live), "cf1", flight=desc)
+    pub.publish_flight(desc)
+    real_runner = fly_mod.FlightRunner
+
+    def runner_with_sinks(*args, **kwargs):
+        kwargs["sinks"] = [pub, board]
+        return real_runner(*args, **kwargs)
+
+    monkeypatch_module.setattr(fly_mod, "FlightRunner", runner_with_sinks)
+    try:
+        code = fly_mod.fly(fly_mod.FlyRequest(mission_path=MISSION, out_dir=folder, sensing="perfect"),
+                           progress=lambda _line: None)
+        board.close()
+        assert pub.flush(20.0)
+        pub_stats, board_stats = pub.stats(), board.stats()
+        received = list(sub.messages(idle_timeout_s=1.0))
+    finally:
+        board.close()
+        sub.close()
+        pub.close()
+    return {"code": code, "folder": folder, "live": live, "received": received, "pub": pub_stats,
+            "board": board_stats}
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module():
+    mp = pytest.MonkeyPatch()
+    yield mp
+    mp.undo()
+
+
+def _setpoints(folder: Path) -> int:
+    return sum(1 for _, m in read_tlog(folder / "flight.tlog") if m.get_type() == "SET_ATTITUDE_TARGET")
+
+
+def test_lockstep_flight_rrd_has_every_entity_with_the_expected_rows(lockstep_flight):
+    f = lockstep_flight
+    assert f["code"] == 0
+    n_ticks = sum(1 for m in f["received"] if m.kind == "tick")
+    # the loop's setpoints without a TickSample: 1 lockstep priming + 20 motors-off (0.2 s at 100 Hz)
+    assert _setpoints(f["folder"]) - n_ticks == 21
+    events = [json.loads(x) for x in (f["folder"] / "events.jsonl").read_text().splitlines()]
+    n_links = sum(1 for m in f["received"] if m.kind == "link")
+    assert n_links >= 25  # one a second over a ~27 s flight
+    assert f["board"].dropped == 0
+    assert f["board"].errors == 0
+    assert f["board"].handled == f["board"].submitted == n_ticks + len(events) + n_links + 1  # + the description
+    rows = rrd_rows(f["live"])
+    assert dict(rows) == entity_rows("cf1", n_ticks, len(events), n_links)
+    assert rows["/world/cf1/vehicle"] == n_ticks > 2600
+
+
+def test_lockstep_flight_reaches_a_subscriber_in_order(lockstep_flight):
+    f = lockstep_flight
+    ticks = [m.value for m in f["received"] if m.kind == "tick"]
+    assert f["pub"].dropped == 0
+    assert f["pub"].errors == 0
+    assert [t.tick for t in ticks] == list(range(1, len(ticks) + 1))  # tick 0 is the priming setpoint
+    phases = [m.value.message for m in f["received"] if m.kind == "event" and m.value.kind == "phase"]
+    assert phases == ["connect", "unlock", "takeoff", "settle", "track", "hover", "land", "motors_off", "done"]
+    assert [m.kind for m in f["received"]].count("flight") == 1
+
+
+def test_replay_of_the_lockstep_flight_matches_the_live_recording(lockstep_flight, tmp_path):
+    from gcs.cli import main
+
+    f = lockstep_flight
+    out = tmp_path / "replay.rrd"
+    assert main(["replay", str(f["folder"]), "--rrd", str(out), "--mission", str(MISSION)]) == 0
+    live, rep = rrd_rows(f["live"]), rrd_rows(out)
+    # gcs fly writes no links.jsonl: the link plots hold only their static style row in the replay
+    assert set(rep) == set(live)
+    assert {e: n for e, n in rep.items() if n != live[e]} == {"/plots/cf1/link/counters": 1,
+                                                              "/plots/cf1/link/times": 1}
+    # the rebuilt ticks carry the loop's phases and the loop's IAE
+    rec = load_flight_dir(f["folder"], load_mission(MISSION))
+    summary = json.loads((f["folder"] / "summary.json").read_text())
+    from gcs.dashboard.report import iae_table
+
+    assert iae_table(rec)[0].iae_m_s == pytest.approx(summary["iae"], rel=2e-3)
+    assert {s.phase for s in rec.ticks} == {"unlock", "takeoff", "settle", "track", "hover", "land"}
