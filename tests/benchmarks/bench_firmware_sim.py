@@ -209,15 +209,18 @@ def behaviour_figures() -> None:
     v = Vehicle(cfg, np.random.default_rng(3))
     v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
     v.step(2000)
-    e = []
+    e, ea = [], []
     for _ in range(3000):
         v.step(10)
         e.append(np.subtract(v.estimate.p_W, v.truth.p_W))
+        ea.append(np.subtract(quat_to_firmware_euler_deg(*v.estimate.q_wxyz_WB),
+                              quat_to_firmware_euler_deg(*v.truth.q_wxyz_WB)))
     e_a = np.array(e)
     print(f"Loco still vehicle (default noise {v.loco.params.range_noise_std_m} m, 30 s): error mean "
           f"{np.round(e_a.mean(0), 3).tolist()} m, std {np.round(e_a.std(0), 3).tolist()} m, "
           f"3D RMS {math.sqrt((e_a ** 2).sum(1).mean()):.3f} m; ranges rejected by the gate "
-          f"{v.loco.rejected}/{v.loco.measured} (outliers injected {v.loco.outliers_injected})")
+          f"{v.loco.rejected}/{v.loco.measured} (outliers injected {v.loco.outliers_injected}); attitude error std "
+          f"(roll, pitch, yaw) {np.round(np.array(ea).std(0), 2).tolist()} deg")
 
 
 def main() -> None:
