@@ -6,6 +6,8 @@ All parameters are MAV_PARAM_TYPE_REAL32. Names and units:
     RATE_{RLL,PIT,YAW}_{KP,KI,KD,ILIM}  rate PID: PWM/(deg/s), PWM/(deg/s s), PWM/(deg/s^2), deg/s s
     LOCO_RNG_STD                        m: std dev of the Gaussian noise on each TWR range
     LOCO_OUTL_PROB                      1: probability that one range is an outlier
+    IMU_GYRO_STD                        deg/s: white noise on each 1 kHz gyro sample (Loco sensing)
+    IMU_ACC_STD                         m/s^2: white noise on each accelerometer sample (Loco sensing)
 
 Setting a gain makes a new PidGains (frozen) and hands it to the vehicle; the controller's state is kept.
 """
@@ -21,6 +23,7 @@ _AXES = (("ATT_RLL", "roll"), ("ATT_PIT", "pitch"), ("ATT_YAW", "yaw"),
          ("RATE_RLL", "roll_rate"), ("RATE_PIT", "pitch_rate"), ("RATE_YAW", "yaw_rate"))
 _TERMS = (("KP", "kp"), ("KI", "ki"), ("KD", "kd"), ("ILIM", "i_limit"))
 _LOCO = (("LOCO_RNG_STD", "range_noise_std_m", 0.0, 10.0), ("LOCO_OUTL_PROB", "outlier_prob", 0.0, 1.0))
+_IMU = (("IMU_GYRO_STD", "gyro_noise_std_deg_s", 0.0, 100.0), ("IMU_ACC_STD", "accel_noise_std_m_s2", 0.0, 10.0))
 
 
 class ParamTable:
@@ -28,7 +31,9 @@ class ParamTable:
 
     def __init__(self, vehicle: Vehicle) -> None:
         self.vehicle = vehicle
-        self.names: list[str] = [f"{a}_{t}" for a, _ in _AXES for t, _ in _TERMS] + [n for n, *_ in _LOCO]
+        self.names: list[str] = (
+            [f"{a}_{t}" for a, _ in _AXES for t, _ in _TERMS] + [n for n, *_ in _LOCO] + [n for n, *_ in _IMU]
+        )
         self._index = {n: i for i, n in enumerate(self.names)}
 
     def __len__(self) -> int:
@@ -49,6 +54,9 @@ class ParamTable:
         for n, attr, _lo, _hi in _LOCO:
             if name == n:
                 return float(getattr(self.vehicle.loco.params, attr))
+        for n, attr, _lo, _hi in _IMU:
+            if name == n:
+                return float(getattr(self.vehicle.config.estimator, attr))
         raise KeyError(name)
 
     def set(self, name: str, value: float) -> bool:
@@ -72,5 +80,11 @@ class ParamTable:
                 std = float(value) if attr == "range_noise_std_m" else p.range_noise_std_m
                 prob = float(value) if attr == "outlier_prob" else p.outlier_prob
                 self.vehicle.set_loco_noise(std, prob)
+                return True
+        for n, attr, lo, hi in _IMU:
+            if name == n:
+                if not lo <= value <= hi:
+                    return False
+                self.vehicle.set_imu_noise(**{attr: float(value)})
                 return True
         return False

@@ -136,6 +136,10 @@ class Vehicle:
         self.loco.set_noise(range_noise_std_m, outlier_prob)
         self.config = replace(self.config, loco=self.loco.params)
 
+    def set_imu_noise(self, **changes: float) -> None:
+        """New IMU noise levels (PARAM_SET): gyro_noise_std_deg_s and/or accel_noise_std_m_s2."""
+        self.config = replace(self.config, estimator=replace(self.config.estimator, **changes))
+
     # ---- outputs -------------------------------------------------------------------------------
     @property
     def t_s(self) -> float:

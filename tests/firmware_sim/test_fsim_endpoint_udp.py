@@ -103,10 +103,11 @@ def test_parameters(lockstep):
             break
         values[m.param_id] = m.param_value
         count = m.param_count
-    assert count == len(values) == 26
+    assert count == len(values) == 28
     assert values["RATE_RLL_KD"] == pytest.approx(2.5)
     assert values["ATT_YAW_KD"] == pytest.approx(0.35)
     assert values["LOCO_RNG_STD"] == pytest.approx(0.25)
+    assert values["IMU_GYRO_STD"] == pytest.approx(0.3)
     c.mav.param_set_send(1, 1, b"RATE_RLL_KP", 200.0, ML.MAV_PARAM_TYPE_REAL32)
     m = c.wait("PARAM_VALUE")
     assert (m.param_id, m.param_value) == ("RATE_RLL_KP", 200.0)

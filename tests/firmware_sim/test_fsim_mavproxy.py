@@ -46,7 +46,7 @@ class Lines:
         return None
 
 
-def test_mavproxy_connects_watches_and_reads_and_sets_parameters(tmp_path):
+def test_mavproxy_connects_watches_and_reads_and_sets_parameters(tmp_path):  # 28 = 24 gains + 4 noise levels
     port = free_udp_port()
     env = dict(os.environ, HOME=str(tmp_path))
     mp = subprocess.Popen(
@@ -62,7 +62,7 @@ def test_mavproxy_connects_watches_and_reads_and_sets_parameters(tmp_path):
         assert out.wait_for("Detected vehicle 1:1", 20) is not None
         assert out.wait_for("HEARTBEAT {type : 2", 10) is not None  # MAV_TYPE_QUADROTOR
         assert out.wait_for("< ATTITUDE {time_boot_ms", 10) is not None
-        assert out.wait_for("Received 26 parameters", 30) is not None
+        assert out.wait_for("Received 28 parameters", 30) is not None
         mp.stdin.write("param show RATE_RLL_KD\n")
         mp.stdin.flush()
         line = out.wait_for("RATE_RLL_KD", 10)
@@ -73,7 +73,7 @@ def test_mavproxy_connects_watches_and_reads_and_sets_parameters(tmp_path):
         time.sleep(1.0)
         mp.stdin.write("param fetch\n")  # re-read everything from the vehicle
         mp.stdin.flush()
-        assert out.wait_for("Received 26 parameters", 30) is not None
+        assert out.wait_for("Received 28 parameters", 30) is not None
         mp.stdin.write("param show RATE_RLL_KP\n")
         mp.stdin.flush()
         line = out.wait_for("RATE_RLL_KP", 10)
