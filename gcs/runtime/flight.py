@@ -17,6 +17,7 @@ from typing import Any, Protocol
 from gcs.control.tracker import AttitudeThrustCommand, Tracker
 from gcs.errors import LinkError
 from gcs.flatness import angle_bound
+from gcs.link.budget import budget_problem
 from gcs.runtime.clock import Clock, Deadlines
 from gcs.runtime.profile import FlightProfile, Move, move_duration
 from gcs.runtime.record import FlightFigures
@@ -303,6 +304,13 @@ class FlightRunner:
             got = n.count if n else 0
             if got < 0.8 * expected:
                 return f"{kind} arrived {got} times in {opt.unlock_s:g} s, expected about {expected}; check the link"
+        spec = getattr(self.link.transport, "spec", None)
+        baud = spec.baud if spec is not None and spec.scheme == "serial" else None
+        telemetry_hz = tel.streams["LOCAL_POSITION_NED"].rate_hz() if not opt.lockstep else opt.rate_hz
+        budget = budget_problem(opt.rate_hz, telemetry_hz, bool(getattr(self.link, "signing", False)), baud,
+                                self.link.describe())
+        if budget:
+            return budget
         half = pos[len(pos) // 2 :]
         spread = max(
             math.sqrt(sum((p[q] - sum(x[q] for x in half) / len(half)) ** 2 for p in half) / len(half))
