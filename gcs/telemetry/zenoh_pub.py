@@ -23,7 +23,8 @@ from protocols import bus
 class ZenohPublisher:
     """Publishes one vehicle's ticks, events, link statistics and flight description (a TelemetrySink)."""
 
-    def __init__(self, config: TelemetryConfig, vehicle_id: str, *, blocking: bool = False) -> None:
+    def __init__(self, config: TelemetryConfig, vehicle_id: str, *, blocking: bool = False,
+                 express: bool = True) -> None:
         import zenoh
 
         bus.check_vehicle_id(vehicle_id)
@@ -31,7 +32,7 @@ class ZenohPublisher:
         self._session = config.open_session()
         cc = zenoh.CongestionControl.BLOCK
         self._pubs: dict[str, Any] = {
-            kind: self._session.declare_publisher(bus.key(vehicle_id, kind), congestion_control=cc)
+            kind: self._session.declare_publisher(bus.key(vehicle_id, kind), congestion_control=cc, express=express)
             for kind in ("tick", "event", "link", "flight")
         }
         self._flight_payload: bytes | None = None

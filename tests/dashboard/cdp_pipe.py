@@ -1,0 +1,102 @@
+"""A minimal Chrome DevTools Protocol client over --remote-debugging-pipe (stdlib only).
+
+Chromium reads NUL-terminated JSON commands on fd 3 and writes NUL-terminated replies/events on fd 4.
+"""
+
+from __future__ import annotations
+
+import base64
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+
+class Chromium:
+    """Headless chromium with WebGL through SwiftShader, driven over the DevTools pipe."""
+
+    def __init__(self, binary: str, user_data_dir: Path, width: int = 1600, height: int = 1000,
+                 log: Path | None = None) -> None:
+        to_child_r, self._w = os.pipe()
+        self._r, from_child_w = os.pipe()
+
+        def fds() -> None:  # in the child: the pipe ends at fds 3 and 4 (kept open through pass_fds)
+            a, b = os.dup(to_child_r), os.dup(from_child_w)
+            os.dup2(a, 3)
+            os.dup2(b, 4)
+
+        args = [binary, "--headless=new", "--remote-debugging-pipe", "--no-sandbox", "--no-first-run",
+                "--no-default-browser-check", "--disable-gpu-sandbox", "--use-angle=swiftshader",
+                "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", f"--window-size={width},{height}",
+                f"--user-data-dir={user_data_dir}", "--disable-extensions", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync", "--metrics-recording-only", "about:blank"]
+        self.proc = subprocess.Popen(args, preexec_fn=fds, pass_fds=(3, 4),  # noqa: PLW1509
+                                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                     stderr=log.open("wb") if log else subprocess.DEVNULL,
+                                     start_new_session=True, env={**os.environ, "HOME": str(user_data_dir)})
+        os.close(to_child_r)
+        os.close(from_child_w)
+        self._buf = b""
+        self._id = 0
+
+    def _read_message(self, timeout_s: float) -> dict[str, Any]:
+        import select
+
+        deadline = time.monotonic() + timeout_s
+        while b"\0" not in self._buf:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError("no DevTools reply from chromium")
+            ready, _, _ = select.select([self._r], [], [], left)
+            if ready:
+                chunk = os.read(self._r, 1 << 20)
+                if not chunk:
+                    raise RuntimeError("chromium closed the DevTools pipe")
+                self._buf += chunk
+        msg, self._buf = self._buf.split(b"\0", 1)
+        return json.loads(msg)
+
+    def call(self, method: str, params: dict[str, Any] | None = None, session: str | None = None,
+             timeout_s: float = 30.0) -> dict[str, Any]:
+        """Send one command and wait for its reply (events in between are skipped)."""
+        self._id += 1
+        msg: dict[str, Any] = {"id": self._id, "method": method, "params": params or {}}
+        if session:
+            msg["sessionId"] = session
+        os.write(self._w, json.dumps(msg).encode() + b"\0")
+        while True:
+            r = self._read_message(timeout_s)
+            if r.get("id") == self._id:
+                if "error" in r:
+                    raise RuntimeError(f"{method}: {r['error']}")
+                return r.get("result", {})
+
+    def open(self, url: str) -> str:
+        """Open url in a new page; the session id for later calls."""
+        target = self.call("Target.createTarget", {"url": url})["targetId"]
+        return self.call("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
+
+    def screenshot(self, session: str, path: Path) -> bytes:
+        data = base64.b64decode(self.call("Page.captureScreenshot", {"format": "png"}, session, 60.0)["data"])
+        path.write_bytes(data)
+        return data
+
+    def close(self) -> None:
+        """Kill chromium's whole process group."""
+        for fd in (self._w, self._r):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                continue
+            time.sleep(0.2)  # the renderer and GPU processes follow the browser; SIGKILL the rest of the group

@@ -1,0 +1,69 @@
+"""The web viewer served on loopback renders the live dashboard in headless Chromium (WebGL via SwiftShader).
+
+Optional: skipped where Debian's chromium is not installed (`apt-get install chromium`). The screenshot
+is kept next to the test's temp files; the test checks that the 3D view (left) shows the waypoints and
+anchors and the plots (right) show the series lines, in their logged colors.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+CHROMIUM = next((p for p in ("/usr/lib/chromium/chromium", "/usr/bin/chromium") if Path(p).exists()), None)
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian chromium is not installed (/usr/bin/chromium)")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _near(img: np.ndarray, rgb: tuple[int, int, int], tol: int = 18) -> int:
+    return int(np.sum(np.all(np.abs(img[:, :, :3].astype(int) - np.array(rgb)) <= tol, axis=2)))
+
+
+def test_web_viewer_renders_the_3d_view_and_the_plots(flight, rerun_home, tmp_path):
+    mpimg = pytest.importorskip("matplotlib.image")
+    from cdp_pipe import Chromium
+
+    from gcs.dashboard.recorder import RerunDashboard
+    from gcs.dashboard.series import BLUE, ORANGE, RED
+    from gcs.dashboard.target import ServeWeb
+
+    board = RerunDashboard(ServeWeb(_free_port(), _free_port()), "cf1", flight=flight.flight)
+    browser = None
+    try:
+        for e in flight.events:
+            board.publish_event(e)
+        for s in flight.ticks:
+            board.publish_tick(s)
+        assert board._worker.wait_idle(30.0)
+        url = board.server.web_url
+        assert url.startswith("http://127.0.0.1:")
+        browser = Chromium(CHROMIUM, tmp_path / "chromium", log=tmp_path / "chromium.log")
+        page = browser.open(url)
+        shot = tmp_path / "viewer.png"
+        counts = {}
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:  # the wasm viewer needs ~20 s of real time to load and draw
+            time.sleep(5.0)
+            browser.screenshot(page, shot)
+            img = (mpimg.imread(shot) * 255).astype(np.uint8)
+            h, w = img.shape[:2]
+            left, right = img[: int(h * 0.7), : w // 2], img[:, w // 2 :]
+            counts = {"waypoints_3d": _near(left, RED), "anchors_3d": _near(left, ORANGE),
+                      "red_plot": _near(right, RED), "blue_plot": _near(right, BLUE)}
+            if min(counts.values()) > 50:
+                break
+    finally:
+        if browser is not None:
+            browser.close()
+        board.close()
+    assert min(counts.values()) > 50, counts
+    assert board.stats().dropped == 0
