@@ -129,7 +129,10 @@ class SitlProcess:
         argv = self.options.argv()
         try:
             self.proc = subprocess.Popen(
-                _child_argv(argv), stdin=subprocess.DEVNULL, stdout=self._out, stderr=self._err, env=env
+                _child_argv(argv), stdin=subprocess.DEVNULL, stdout=self._out, stderr=self._err, env=env,
+                # Its own session: a Ctrl-C in the user's terminal reaches the ground station (which then
+                # lands the vehicle), not the emulator. It still dies with us (PR_SET_PDEATHSIG above).
+                start_new_session=True,
             )
         except OSError as e:
             self._out.close()

@@ -103,6 +103,7 @@ class FlightRunner:
         self.tick = 0
         self._phase = "connect"
         self._last_sent_ms = -1
+        self._awaiting_reply = False  # lockstep: a setpoint went out and its telemetry reply has not come
         self._deadlines: Deadlines | None = None
         self._time_ms0 = 0
         self._last_progress = -math.inf
@@ -131,7 +132,7 @@ class FlightRunner:
         """Wait for the next tick; False if telemetry went stale."""
         tel = self.telemetry
         if self.opt.lockstep:
-            if self._last_sent_ms < 0:
+            if not self._awaiting_reply:  # the reply to our last setpoint is already in
                 return True
             give_up = self.perf() + self.opt.telemetry_timeout_s
             before = tel.position_time_ms
@@ -141,6 +142,7 @@ class FlightRunner:
                     return False
                 self._fold(min(left, 0.05))
             self.clock.sleep_until(tel.position_time_ms / 1000.0)  # lockstep time = vehicle time
+            self._awaiting_reply = False
             return True
         assert self._deadlines is not None
         deadline = self._deadlines.deadline()
@@ -158,6 +160,7 @@ class FlightRunner:
         t_ms = self._time_ms0 + round(self.tick * self.period_s * 1000.0)
         self.link.send_attitude_target(fields, t_ms)
         self._last_sent_ms = t_ms
+        self._awaiting_reply = True
         every = max(1, round(self.opt.heartbeat_period_s / self.period_s))
         if self.tick % every == 0:
             self.link.send_heartbeat()
@@ -379,7 +382,7 @@ class FlightRunner:
         n = max(1, round(self.opt.motors_off_s / self.period_s))
         for _ in range(n):
             try:
-                lockstep_wait = need_telemetry and self.opt.lockstep and self._last_sent_ms >= 0
+                lockstep_wait = need_telemetry and self.opt.lockstep
                 if lockstep_wait or (not self.opt.lockstep and self._deadlines is not None):
                     self._wait_tick()
                 self._send(0.0, 0.0, 0.0, 0.0, 0)

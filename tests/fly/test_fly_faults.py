@@ -177,3 +177,26 @@ def test_nothing_is_left_running(tmp_path):
     assert mine.stdout.strip() == ""
     assert os.path.exists(out / "summary.json")
     assert Path(out / "events.jsonl").read_text().count("\n") >= 5
+
+
+def test_ctrl_c_lands_the_vehicle_then_exits_130(tmp_path):
+    """SIGINT to the ground station's whole process group, as a terminal's Ctrl-C does."""
+    out = tmp_path / "flight"
+    fly = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "fly", "missions/floor-start.yaml", "--out", str(out), "--perfect-sensing"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )
+    tlog = out / "flight.tlog"
+    deadline = time.monotonic() + 60
+    while not (tlog.exists() and tlog.stat().st_size > 400_000) and time.monotonic() < deadline:
+        time.sleep(0.002)
+    os.killpg(fly.pid, signal.SIGINT)
+    stdout, stderr = fly.communicate(timeout=60)
+    assert fly.returncode == 130, (stdout, stderr)
+    s = summary(out)
+    assert s["exit_reason"] == "interrupted: landed"
+    assert "interrupted: landing" in stdout
+    t = np.loadtxt(out / "truth.csv", delimiter=",", skiprows=1)
+    assert t[:, 3].max() > 1.0
+    assert t[-1, 3] <= 0.01  # on the floor
+    assert s["phases_s"]["land"][1] - s["phases_s"]["land"][0] > 1.0  # a real descent, not a drop
