@@ -83,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", choices=("on", "off"), default=None, help="alias: off = --sensing perfect")
     p.add_argument("--start", choices=("floor", "airborne"), default="floor")
     p.add_argument("--start-position", default="0,0,1", help="X,Y,Z world z-up metres (z ignored on the floor)")
+    p.add_argument("--floor-z", type=float, default=0.0, help="world z of the floor in metres (default 0)")
     p.add_argument("--anchors", default=None,
                    help="Loco anchors 'x,y,z;x,y,z;...' world z-up metres, 4..8 (default: 6 around a 4 x 4 x 3 m room)")
     p.add_argument("--tumble-check", choices=("on", "off"), default="off",
@@ -128,9 +129,9 @@ def parse_args(argv: list[str] | None) -> RunOptions:
         loco = LocoParams(anchors=_anchors(a.anchors)) if a.anchors else LocoParams()
         commander = CommanderParams(tumble_check=a.tumble_check == "on")
         config = SimConfig(sensing=sensing, start=a.start, start_position_m=_position(a.start_position), loco=loco,
-                           commander=commander)
+                           commander=commander, floor_z_m=a.floor_z)
     except ValueError as e:
-        raise UsageError(f"{e}; fix --start / --start-position") from None
+        raise UsageError(f"{e}; fix --start / --start-position / --floor-z") from None
     rates = StreamRates(a.attitude_hz, a.attitude_hz, a.position_hz, a.sys_status_hz, 1.0)
     return RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log)
 

@@ -138,6 +138,7 @@ class SimConfig:
     sensing: str = "loco"  # "loco" (ranges + EKF) or "perfect" (the estimate is the truth)
     start: str = "floor"  # "floor" (resting at z = 0) or "airborne" (held hovering until first thrust)
     start_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, world z-up; z ignored on the floor
+    floor_z_m: float = 0.0  # m: world z of the floor (the vehicle rests and lands there)
 
     def __post_init__(self) -> None:
         if self.sensing not in ("loco", "perfect"):
@@ -146,7 +147,11 @@ class SimConfig:
             raise ValueError(f"start {self.start!r} must be 'floor' or 'airborne'")
         if len(self.start_position_m) != 3 or not all(math.isfinite(v) for v in self.start_position_m):
             raise ValueError(f"start_position_m {self.start_position_m!r} must be three finite numbers")
-        if self.start == "airborne" and self.start_position_m[2] <= 0.0:
-            raise ValueError(f"airborne start needs z > 0, got z = {self.start_position_m[2]!r} m")
+        if not math.isfinite(self.floor_z_m):
+            raise ValueError(f"floor_z_m {self.floor_z_m!r} must be finite")
+        if self.start == "airborne" and self.start_position_m[2] <= self.floor_z_m:
+            raise ValueError(
+                f"airborne start needs z > the floor ({self.floor_z_m:g} m), got z = {self.start_position_m[2]!r} m"
+            )
         if len(self.loco.anchors) < 4 and self.sensing == "loco":
             raise ValueError(f"Loco needs at least 4 anchors, got {len(self.loco.anchors)}")

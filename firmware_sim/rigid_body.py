@@ -4,7 +4,7 @@ Integrated at the 1 kHz tick, semi-implicit: body rates first (Euler's equation 
 gyroscopic term), then the attitude by the exact rotation of omega * dt, then the velocity from the
 thrust along the new body z, then the position with the new velocity. Plain floats (hot path).
 
-Ground contact: the floor is z = 0. A vehicle on the floor whose thrust cannot lift it stays there
+Ground contact: the floor is z = floor_z (0 by default). A vehicle on the floor whose thrust cannot lift it stays there
 (velocity and rates zero, attitude levelled to its yaw); a vehicle that falls through z = 0 is
 stopped there the same way (a landing or a crash, with no bounce).
 """
@@ -32,6 +32,7 @@ class RigidBody:
     __slots__ = (
         "acc_B",
         "drag",
+        "floor_z",
         "g",
         "ixx",
         "iyy",
@@ -54,10 +55,12 @@ class RigidBody:
     )
 
     def __init__(
-        self, mass: float, ixx: float, iyy: float, izz: float, g: float, drag: float = 0.0
+        self, mass: float, ixx: float, iyy: float, izz: float, g: float, drag: float = 0.0, floor_z: float = 0.0
     ) -> None:
         self.mass, self.ixx, self.iyy, self.izz, self.g, self.drag = mass, ixx, iyy, izz, g, drag
-        self.px = self.py = self.pz = 0.0
+        self.floor_z = floor_z  # m: world z of the floor
+        self.px = self.py = 0.0
+        self.pz = floor_z
         self.vx = self.vy = self.vz = 0.0
         self.qw, self.qx, self.qy, self.qz = 1.0, 0.0, 0.0, 0.0
         self.wx = self.wy = self.wz = 0.0
@@ -65,16 +68,16 @@ class RigidBody:
         self.acc_B = (0.0, 0.0, g)  # m/s^2: specific force in body FLU (what an accelerometer reads)
 
     def place(self, p_W: tuple[float, float, float], yaw_rad: float = 0.0) -> None:
-        """Put the body at rest at p_W, level, with the given yaw (z <= 0 means on the floor)."""
-        self.px, self.py, self.pz = float(p_W[0]), float(p_W[1]), max(0.0, float(p_W[2]))
+        """Put the body at rest at p_W, level, with the given yaw (z <= floor_z means on the floor)."""
+        self.px, self.py, self.pz = float(p_W[0]), float(p_W[1]), max(self.floor_z, float(p_W[2]))
         self.vx = self.vy = self.vz = 0.0
         self.wx = self.wy = self.wz = 0.0
         self.qw, self.qx, self.qy, self.qz = math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad)
-        self.on_ground = self.pz <= 0.0
+        self.on_ground = self.pz <= self.floor_z
         self.acc_B = (0.0, 0.0, self.g)
 
     def _rest_on_floor(self) -> None:
-        self.pz = 0.0
+        self.pz = self.floor_z
         self.vx = self.vy = self.vz = 0.0
         self.wx = self.wy = self.wz = 0.0
         n = math.hypot(self.qw, self.qz)  # keep only the yaw part of the attitude
@@ -144,7 +147,7 @@ class RigidBody:
             )
         else:
             self.acc_B = (0.0, 0.0, a_thr)
-        if self.pz < 0.0:
+        if self.pz < self.floor_z:
             self._rest_on_floor()
 
     def truth(self, t_s: float) -> Truth:

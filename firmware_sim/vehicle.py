@@ -74,7 +74,8 @@ class Vehicle:
         self.curve = ThrustCurve(vp.mass_kg)
         self.gains: PidGains = config.gains
         self.body = RigidBody(
-            vp.mass_kg, vp.ixx_kg_m2, vp.iyy_kg_m2, vp.izz_kg_m2, vp.gravity_m_s2, vp.linear_drag_n_s_m
+            vp.mass_kg, vp.ixx_kg_m2, vp.iyy_kg_m2, vp.izz_kg_m2, vp.gravity_m_s2, vp.linear_drag_n_s_m,
+            config.floor_z_m,
         )
         self.motors = Motors(vp.motor_tau_s, TICK_S)
         self.gyro_f = [Lpf2p(MAIN_LOOP_HZ, vp.gyro_lpf_hz) for _ in range(3)]
@@ -87,7 +88,7 @@ class Vehicle:
         self.motor_commands = (0, 0, 0, 0)
         self.control = ZERO_OUTPUT
         p0 = config.start_position_m
-        self.body.place((p0[0], p0[1], p0[2] if config.start == "airborne" else 0.0))
+        self.body.place((p0[0], p0[1], p0[2] if config.start == "airborne" else config.floor_z_m))
         self.held = config.start == "airborne"  # pinned in hover until the first non-zero thrust
         if self.held:
             self.motors.set_forces(vp.mass_kg * vp.gravity_m_s2 / 4.0)

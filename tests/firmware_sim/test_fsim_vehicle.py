@@ -118,3 +118,16 @@ def test_same_seed_same_flight_bit_for_bit():
     assert a == b
     assert a[0] != c[0]  # another seed: other sensor noise, so another flight (control uses the estimate)
     assert a[1] != c[1]
+
+
+def test_floor_height_is_configurable():
+    v = make_vehicle(sensing="perfect", start="floor", start_position_m=(0.2, 0.3, 5.0), floor_z_m=-1.0)
+    assert v.truth.p_W == (0.2, 0.3, -1.0)
+    assert v.truth.on_ground
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), 0.1)
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 48000), 1.0)
+    assert v.truth.p_W[2] > -0.7
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), 2.0)
+    assert v.truth.p_W[2] == -1.0  # lands on that floor, not at z = 0
+    v = make_vehicle(sensing="perfect", start="airborne", start_position_m=(0.0, 0.0, -0.5), floor_z_m=-1.0)
+    assert v.truth.p_W[2] == -0.5
