@@ -214,7 +214,11 @@ class RerunDashboard:
         rr, rec, f = self._rr, self._rec, self._flight
         g = f.g if f is not None else 9.81
         n = len(ticks)
-        derived = [derive(s, g, self._iae) for s in ticks]
+        derived = []
+        for i, s in enumerate(ticks):
+            derived.append(derive(s, g, self._iae))
+            if i % 64 == 63:
+                time.sleep(0)
         t = np.fromiter((s.t_s for s in ticks), float, n)
         idx = [rr.TimeColumn(TIMELINE, duration=t),
                rr.TimeColumn(TICK_TIMELINE, sequence=np.fromiter((s.tick for s in ticks), np.int64, n))]
@@ -223,6 +227,7 @@ class RerunDashboard:
             data = np.array([[get(x, d, f) for _, get in cols] for x, d in zip(ticks, derived, strict=True)],
                             dtype=float)
             rec.send_columns(f"{self._p}/{s.path}", indexes=idx, columns=rr.Scalars.columns(scalars=data))
+            time.sleep(0)  # hand the GIL back between entities: the loop thread never waits for a whole flush
         pos = np.array([s.p_W for s in ticks], dtype=float)
         quat = np.array([quat_xyzw_from_paper_euler(s.roll, s.pitch, s.yaw) for s in ticks], dtype=float)
         rec.send_columns(f"{self._w}/vehicle", indexes=idx,
