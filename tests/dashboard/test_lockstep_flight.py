@@ -1,7 +1,8 @@
 """A real lockstep `gcs fly` (emulator child process, ~2 s) with the Zenoh and Rerun sinks plugged in.
 
-`gcs fly --dashboard` is not wired yet, so the test hands the sinks to the real FlightRunner by
-wrapping the class gcs.runtime.fly uses: the flight, the link, the emulator and the folder are real.
+`gcs fly --dashboard` is not wired yet, so the test opens the sinks with gcs.dashboard.plug.FlightSinks
+(what the loop will call) and hands them to the real FlightRunner by wrapping the class gcs.runtime.fly
+uses: the flight, the link, the emulator and the folder are real.
 """
 
 from __future__ import annotations
@@ -15,15 +16,13 @@ from rrd_read import rrd_rows
 
 import gcs.runtime.fly as fly_mod
 from gcs.dashboard.flight_dir import load_flight_dir, read_tlog
-from gcs.dashboard.recorder import RerunDashboard
+from gcs.dashboard.plug import FlightSinks
 from gcs.dashboard.series import entity_rows
-from gcs.dashboard.target import SaveRrd
 from gcs.mission import load_mission
 from gcs.planning import plan_mission
 from gcs.telemetry import TelemetryConfig
 from gcs.telemetry.flight import flight_description_from_result
 from gcs.telemetry.subscriber import BusSubscriber
-from gcs.telemetry.zenoh_pub import ZenohPublisher
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -38,33 +37,32 @@ MISSION = ROOT / "missions" / "floor-start.yaml"
 @pytest.fixture(scope="module")
 def lockstep_flight(rerun_home, tmp_path_factory, monkeypatch_module):
     folder = tmp_path_factory.mktemp("fly") / "flight"
-    live = folder.parent / "live.rrd"
+    live = folder / "flight.rrd"
     port = free_port()
     mission = load_mission(MISSION)
     desc = flight_description_from_result(plan_mission(mission), "cf1")
-    pub = ZenohPublisher(TelemetryConfig.loopback_publisher(port), "cf1")
+    sinks = FlightSinks.open("cf1", folder, zenoh=TelemetryConfig.loopback_publisher(port), rrd=True)
+    assert sinks.names == ["zenoh", "rerun-rrd"]
+    pub = sinks.sinks[0]
     sub = BusSubscriber(TelemetryConfig.loopback_subscriber(port))
     assert pub.wait_for_subscriber(10.0)
-    board = RerunDashboard(SaveRrd(live), "cf1", flight=desc)
-    pub.publish_flight(desc)
+    sinks.publish_flight(desc)
     real_runner = fly_mod.FlightRunner
 
     def runner_with_sinks(*args, **kwargs):
-        kwargs["sinks"] = [pub, board]
+        kwargs["sinks"] = sinks.sinks
         return real_runner(*args, **kwargs)
 
     monkeypatch_module.setattr(fly_mod, "FlightRunner", runner_with_sinks)
     try:
         code = fly_mod.fly(fly_mod.FlyRequest(mission_path=MISSION, out_dir=folder, sensing="perfect"),
                            progress=lambda _line: None)
-        board.close()
         assert pub.flush(20.0)
-        pub_stats, board_stats = pub.stats(), board.stats()
-        received = list(sub.messages(idle_timeout_s=1.0))
     finally:
-        board.close()
+        stats = sinks.close()
+        received = list(sub.messages(idle_timeout_s=1.0))
         sub.close()
-        pub.close()
+    pub_stats, board_stats = stats["zenoh"], stats["rerun-rrd"]
     return {"code": code, "folder": folder, "live": live, "received": received, "pub": pub_stats,
             "board": board_stats}
 
