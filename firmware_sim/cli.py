@@ -8,6 +8,8 @@ User errors print one line ``error: ...`` to stderr and exit with code 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import math
 import signal
 import sys
@@ -21,6 +23,7 @@ from firmware_sim.mavlink_endpoint import Endpoint, StreamRates
 from firmware_sim.params import CommanderParams, LocoParams, SimConfig
 from firmware_sim.truth_log import TruthLog
 from firmware_sim.vehicle import Vehicle
+from protocols.signing import KeyFileError, SigningState
 
 DEFAULT_LISTEN = "udpin:127.0.0.1:14560"
 
@@ -41,6 +44,7 @@ class RunOptions:
     config: SimConfig
     rates: StreamRates
     truth_log: str | None
+    key_file: str | None = None  # MAVLink 2 signing key (mode 0600)
 
 
 def _anchors(text: str) -> tuple[tuple[float, float, float], ...]:
@@ -92,6 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--attitude-hz", type=float, default=100.0, help="realtime ATTITUDE(+_QUATERNION) rate")
     p.add_argument("--position-hz", type=float, default=100.0, help="realtime LOCAL_POSITION_NED rate")
     p.add_argument("--sys-status-hz", type=float, default=2.0, help="SYS_STATUS rate")
+    p.add_argument("--key-file", default=None, metavar="PATH",
+                   help="MAVLink 2 signing key (32 bytes, mode 0600, e.g. from `gcs keygen`): sign all output, "
+                        "refuse unsigned or badly signed input (docs/security.md)")
     return p
 
 
@@ -133,11 +140,16 @@ def parse_args(argv: list[str] | None) -> RunOptions:
     except ValueError as e:
         raise UsageError(f"{e}; fix --start / --start-position / --floor-z") from None
     rates = StreamRates(a.attitude_hz, a.attitude_hz, a.position_hz, a.sys_status_hz, 1.0)
-    return RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log)
+    opts = RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log)
+    return dataclasses.replace(opts, key_file=a.key_file)
 
 
 def run(opts: RunOptions) -> int:
     """Build the vehicle and serve until a signal."""
+    try:
+        signing = SigningState.from_key_file(opts.key_file, 1, 1) if opts.key_file else None
+    except KeyFileError as e:
+        raise UsageError(f"--key-file: {e}") from None
     link = UdpLink(parse_link_url(opts.link))
     truth = None
     try:
@@ -146,7 +158,8 @@ def run(opts: RunOptions) -> int:
         link.close()
         raise UsageError(f"cannot write --truth-log {opts.truth_log!r}: {e.strerror}") from None
     vehicle = Vehicle(opts.config, np.random.default_rng(opts.seed))
-    ep = Endpoint(vehicle, link, WallClock(opts.speed), opts.mode, opts.step_ms, opts.rates, truth)
+    ep = Endpoint(vehicle, link, WallClock(opts.speed), opts.mode, opts.step_ms, opts.rates, truth,
+                  signing=signing)
 
     def _stop(_signum: int, _frame: object) -> None:
         ep.stop = True
@@ -166,6 +179,13 @@ def run(opts: RunOptions) -> int:
         if truth is not None:
             truth.close()
         link.close()
+        if signing is not None:  # a second stdout line at exit, with a key only: what signing refused
+            signing.save()
+            c = ep.counters
+            stats = {"rx_messages": c.rx_messages, "rx_bad": c.rx_bad, "rx_foreign": c.rx_foreign,
+                     "setpoints": c.setpoints, "sig_refused": c.rx_sig_refused, "signing": signing.report()}
+            sys.stdout.write("STATS " + json.dumps(stats) + "\n")
+            sys.stdout.flush()
     return 0
 
 

@@ -28,8 +28,9 @@ from firmware_sim.params import MAIN_LOOP_HZ
 from firmware_sim.truth_log import TruthLog
 from firmware_sim.vehicle import Estimate, Vehicle
 from protocols.frames import flu_to_frd
-from protocols.mavlink_dialect import mavlink, new_codec, reset_parser
+from protocols.mavlink_dialect import mavlink, reset_parser
 from protocols.setpoint import decode_attitude_target
+from protocols.signing import SigningState, new_secure_codec
 from protocols.vehicle_telemetry import attitude_fields, attitude_quaternion_fields, local_position_ned_fields
 
 _SENSORS = (
@@ -63,6 +64,7 @@ class Counters:
     rx_foreign: int = 0  # well-formed but addressed to another system
     rx_ignored: int = 0  # well-formed message types the vehicle does not handle
     rx_handler_errors: int = 0  # a well-formed frame whose content could not be used
+    rx_sig_refused: int = 0  # refused by MAVLink 2 signing: unsigned, bad signature or replayed
     setpoints: int = 0  # SET_ATTITUDE_TARGET applied
     setpoints_rejected: int = 0  # SET_ATTITUDE_TARGET with non-finite / out-of-range fields
     tx_messages: int = 0
@@ -97,6 +99,7 @@ class Endpoint:
         truth_log: TruthLog | None = None,
         sysid: int = 1,
         compid: int = 1,
+        signing: SigningState | None = None,
     ) -> None:
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode {mode!r} must be 'lockstep' or 'realtime'")
@@ -114,8 +117,13 @@ class Endpoint:
         self.counters = Counters()
         self.muted = False
         self.stop = False
-        self.tx = new_codec(sysid, compid, _Tx(self))
-        self.rx = new_codec(sysid, compid)
+        # SecureMAVLink: the replay-timestamp fix of protocols/signing.py; signing on with a key
+        self.tx = new_secure_codec(sysid, compid, _Tx(self))
+        self.rx = new_secure_codec(sysid, compid)
+        self.signing = signing
+        self._last_sig_save = 0.0
+        if signing is not None:
+            signing.attach(self.tx, self.rx)
         self._last_hb_wall = -1e9
         r = self.rates
         self._streams = [
@@ -154,7 +162,7 @@ class Endpoint:
         v = self.vehicle
         self.tx.sys_status_send(
             _SENSORS, _SENSORS, _SENSORS, 0, 3900, -1, -1, 0,
-            min(c.rx_bad, 65535), min(c.rx_foreign, 65535), min(c.setpoints_rejected, 65535),
+            min(c.rx_bad + c.rx_sig_refused, 65535), min(c.rx_foreign, 65535), min(c.setpoints_rejected, 65535),
             min(v.commander.ignored, 65535), min(v.loco.rejected, 65535),
         )
 
@@ -221,7 +229,10 @@ class Endpoint:
     def _dispatch(self, msg: mavlink.MAVLink_message) -> None:
         mtype = msg.get_type()
         if mtype == "BAD_DATA":
-            self.counters.rx_bad += 1
+            if getattr(msg, "reason", "") == "Invalid signature":
+                self.counters.rx_sig_refused += 1
+            else:
+                self.counters.rx_bad += 1
             return
         self.counters.rx_messages += 1
         if mtype == "SET_ATTITUDE_TARGET":
@@ -322,6 +333,15 @@ class Endpoint:
                 got = self.link.recv()
                 if got is None:
                     break
+                if self.signing is not None:  # only an authenticated sender becomes (and is greeted as) the peer
+                    good = self.rx.signing.goodsig_count
+                    self.handle_datagram(got[0])
+                    if self.rx.signing.goodsig_count == good:
+                        self.link.peer = peer
+                    elif self.link.peer != peer:
+                        self._send_heartbeat()
+                    n += 1
+                    continue
                 if self.link.peer != peer:  # a new ground station: greet it at once
                     self._send_heartbeat()
                 self.handle_datagram(got[0])
@@ -346,6 +366,9 @@ class Endpoint:
         last_flush = self.clock.wall_s()
         while not self.stop:
             self.run_once()
+            if self.signing is not None and self.clock.wall_s() - self._last_sig_save > 1.0:
+                self.signing.save()  # signing timestamps survive a crash (at most 1 s old)
+                self._last_sig_save = self.clock.wall_s()
             if self.truth_log is not None and self.clock.wall_s() - last_flush > 1.0:
                 self.truth_log.flush()  # readable while the flight goes on
                 last_flush = self.clock.wall_s()

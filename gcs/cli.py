@@ -37,9 +37,23 @@ def cmd_fly(args: argparse.Namespace) -> int:
     request = FlyRequest(
         mission_path=args.mission, link_url=args.link, out_dir=args.out, seed=args.seed,
         sensing="perfect" if args.perfect_sensing else "loco", realtime=args.realtime,
-        lockstep=args.lockstep, connect_timeout_s=args.connect_timeout,
+        lockstep=args.lockstep, connect_timeout_s=args.connect_timeout, key_file=args.key, unsigned=args.unsigned,
     )
     return fly(request, progress=lambda line: print(line, flush=True))
+
+
+def cmd_keygen(args: argparse.Namespace) -> int:
+    """`gcs keygen PATH [--force]`: a new random 32-byte MAVLink 2 signing key, mode 0600."""
+    from gcs.errors import LinkError
+    from protocols.signing import KeyFileError, write_key_file
+
+    try:
+        write_key_file(args.path, force=args.force)
+    except KeyFileError as exc:
+        raise LinkError(str(exc)) from None
+    print(f"signing key written to {args.path} (mode 0600); give it to the vehicle too "
+          f"(firmware-sim --key-file {args.path}) and fly with gcs fly --key {args.path}")
+    return 0
 
 
 def cmd_dashboard(args: argparse.Namespace) -> int:
@@ -115,7 +129,14 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--lockstep", action="store_true", default=None,
                    help="the vehicle at --link is an emulator in lockstep mode")
     f.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to wait for the vehicle (default 10)")
+    f.add_argument("--key", type=Path, default=None, metavar="FILE",
+                   help="MAVLink 2 signing key (gcs keygen; default: link.key_file; sitl: an ephemeral key)")
+    f.add_argument("--unsigned", action="store_true", help="sitl only: fly without signing (default: signed)")
     f.set_defaults(func=cmd_fly)
+    k = sub.add_parser("keygen", help="write a new MAVLink 2 signing key file (32 bytes, mode 0600)")
+    k.add_argument("path", type=Path, help="key file to create")
+    k.add_argument("--force", action="store_true", help="replace an existing key file")
+    k.set_defaults(func=cmd_keygen)
     _add_dashboard_commands(sub)
     return parser
 

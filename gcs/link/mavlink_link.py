@@ -22,8 +22,9 @@ from gcs.link.sitl import SitlOptions, SitlTransport
 from gcs.link.tlog import MAVLINK1_MAGIC, TlogWriter
 from gcs.link.transports import TRANSPORTS, Transport
 from gcs.link.url import parse_link_url
-from protocols.mavlink_dialect import MAVLinkMessage, mavlink, new_codec, reset_parser
+from protocols.mavlink_dialect import MAVLinkMessage, mavlink, reset_parser
 from protocols.setpoint import AttitudeTargetFields
+from protocols.signing import SigningState, new_secure_codec
 
 LINK_REGISTRY: Mapping[str, type] = MappingProxyType({**TRANSPORTS, "sitl": SitlTransport})
 """scheme -> transport class (``from_spec(spec, *, connect_timeout_s, sitl_options)``)."""
@@ -168,14 +169,19 @@ class MavlinkLink:
         *,
         monotonic: Callable[[], float] = time.monotonic,
         timesync_period_s: float = 1.0,
+        signing: SigningState | None = None,
     ) -> None:
         self.transport = transport
         self.tlog = tlog
         self.clock = clock
         self.monotonic = monotonic
         self.sysid, self.compid = sysid, compid
-        self._tx = new_codec(sysid, compid)
-        self._rx = new_codec(sysid, compid)
+        # SecureMAVLink: pymavlink's codec with the replay-timestamp bug fixed (protocols/signing.py)
+        self._tx = new_secure_codec(sysid, compid)
+        self._rx = new_secure_codec(sysid, compid)
+        self.signing_state = signing
+        if signing is not None:  # sign everything we send; refuse unsigned / badly signed / replayed input
+            signing.attach(self._tx, self._rx)
         self.stats = LinkStats()
         self.timesync = TimesyncEstimator()
         self.timesync_period_s = timesync_period_s
@@ -184,6 +190,18 @@ class MavlinkLink:
         self._next_heartbeat = -1e18
         self._next_timesync = -1e18
         self._closed = False
+
+    # ---- signing --------------------------------------------------------------------------------
+    @property
+    def signing(self) -> bool:
+        """MAVLink 2 signing on (read by the flight loop for LinkSample.signing and the link budget)."""
+        return self.signing_state is not None
+
+    def signing_report(self) -> dict[str, object]:
+        """``{enabled, key_source, goodsig, badsig, replayed, unsigned_rejected, ...}`` for the summary."""
+        if self.signing_state is None:
+            return {"enabled": False, "key_source": None}
+        return self.signing_state.report()
 
     # ---- out ------------------------------------------------------------------------------------
     def describe(self) -> str:
@@ -206,6 +224,8 @@ class MavlinkLink:
     def send_heartbeat(self) -> bytes:
         """The ground station's HEARTBEAT (type GCS)."""
         self._next_heartbeat = self.monotonic() + HEARTBEAT_PERIOD_S
+        if self.signing_state is not None:
+            self.signing_state.save()  # once a second: the timestamps survive a crash
         return self.send(self._tx.heartbeat_encode(
             mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE))
 
@@ -287,6 +307,8 @@ class MavlinkLink:
         for m in got:
             # BAD_DATA: bad CRC, bad prefix, bad flags; MAVLink_unknown: an id outside the common dialect,
             # whose CRC cannot be checked (a corrupted id lands there)
+            if m.get_type() == "BAD_DATA" and getattr(m, "reason", "") == "Invalid signature":
+                continue  # refused by signing: counted by reason in signing_report(), not a malformed frame
             if m.get_type() == "BAD_DATA" or isinstance(m, mavlink.MAVLink_unknown):
                 self.stats.bad_frames += 1
             else:
@@ -343,6 +365,14 @@ class MavlinkLink:
 
     def _no_heartbeat_error(self, timeout_s: float) -> LinkError:
         st, where = self.stats, self.describe()
+        sig = self.signing_report()
+        if st.frames_in == 0 and sig.get("refused"):
+            return LinkError(
+                f"the vehicle at {where} answers but all its frames were refused by MAVLink 2 signing within "
+                f"{timeout_s:g} s ({sig['unsigned_rejected']} unsigned, {sig['badsig']} signed with another key, "
+                f"{sig['replayed']} replayed): give both sides the same key (gcs fly --key FILE, "
+                "firmware-sim --key-file FILE)"
+            )
         if st.frames_in == 0 and st.bytes_in > 0:
             return LinkError(
                 f"the peer at {where} sent {st.bytes_in} bytes in {st.datagrams_in} packets but not one valid "
@@ -369,6 +399,8 @@ class MavlinkLink:
         try:
             self.transport.close()
         finally:
+            if self.signing_state is not None:
+                self.signing_state.save()
             if self.tlog is not None:
                 self.tlog.close()
 
@@ -388,9 +420,11 @@ def open_link(
     connect_timeout_s: float = 5.0,
     sysid: int = GCS_SYSID,
     compid: int = GCS_COMPID,
+    signing: SigningState | None = None,
 ) -> MavlinkLink:
     """Parse ``url``, open its transport from ``LINK_REGISTRY`` and return the MavlinkLink (no handshake:
-    call ``wait_heartbeat()`` next). ``tlog_path``: write every frame in and out there."""
+    call ``wait_heartbeat()`` next). ``tlog_path``: write every frame in and out there. ``signing``:
+    MAVLink 2 signing with that key (for ``sitl`` give the emulator the same key: SitlOptions.key_file)."""
     spec = parse_link_url(url)
     transport = LINK_REGISTRY[spec.scheme].from_spec(
         spec, connect_timeout_s=connect_timeout_s, sitl_options=sitl_options
@@ -400,4 +434,10 @@ def open_link(
     except BaseException:
         transport.close()
         raise
-    return MavlinkLink(transport, tlog, clock, sysid, compid)
+    try:
+        return MavlinkLink(transport, tlog, clock, sysid, compid, signing=signing)
+    except BaseException:
+        transport.close()
+        if tlog is not None:
+            tlog.close()
+        raise

@@ -9,6 +9,7 @@ never imports firmware_sim: it reaches the emulator exactly as it would reach a 
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import subprocess
@@ -42,6 +43,7 @@ class SitlOptions:
     start: str = "floor"  # floor | airborne
     start_position: tuple[float, float, float] = (0.0, 0.0, 1.0)  # world z-up, m
     truth_log: str | None = None  # ground-truth CSV path
+    key_file: str | None = None  # MAVLink 2 signing key file (mode 0600) given to the emulator (--key-file)
     extra_args: tuple[str, ...] = ()  # appended verbatim to the command line
     ready_timeout_s: float = 10.0  # how long to wait for the READY line
     python: str = sys.executable
@@ -92,6 +94,8 @@ class SitlOptions:
             args += ["--step-ms", str(self.step_ms)]
         if self.truth_log is not None:
             args += ["--truth-log", str(self.truth_log)]
+        if self.key_file is not None:  # a path, never the key itself: the command line is visible in ps
+            args += ["--key-file", str(self.key_file)]
         return [*args, *self.extra_args]
 
 
@@ -139,6 +143,7 @@ class SitlProcess:
             self._err.close()
             raise LinkError(f"sitl: cannot start the emulator ({' '.join(argv[:3])}): {e.strerror or e}") from None
         self.port: int = 0
+        self.exit_stats: dict[str, object] | None = None
         try:
             self.port = self._wait_ready(self.options.ready_timeout_s)
         except BaseException:
@@ -183,6 +188,17 @@ class SitlProcess:
                 )
             time.sleep(0.01)
 
+    def _exit_stats(self) -> dict[str, object] | None:
+        """The emulator's ``STATS {json}`` line printed at a clean exit (counters of what it received)."""
+        if self._out.closed:
+            return None
+        for line in reversed(self._read(self._out).splitlines()):
+            if line.startswith("STATS "):
+                with contextlib.suppress(ValueError):
+                    data = json.loads(line[6:])
+                    return data if isinstance(data, dict) else None
+        return None
+
     def check_alive(self) -> None:
         """LinkError (with the stderr tail) if the emulator has exited."""
         code = self.proc.poll()
@@ -201,6 +217,7 @@ class SitlProcess:
                     self.proc.kill()
                 self.proc.wait()
         self.last_stderr = self.stderr_tail(20)
+        self.exit_stats = self._exit_stats() or self.exit_stats
         for f in (self._out, self._err):
             f.close()
         return self.proc.returncode

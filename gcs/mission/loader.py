@@ -66,7 +66,7 @@ GAIN_AXES = {"x": True, "y": True, "z": True}
 GAIN_KEYS = {"k1": True, "k2": True}
 FLIGHT_KEYS = {"hover_s": True}
 VEHICLE_KEYS = {"mass_kg": False, "start": False, "floor_z_m": False}
-LINK_KEYS = {"url": False}
+LINK_KEYS = {"url": False, "key_file": False}
 
 HINTS = {
     "schema_version": "schema_version: 1",
@@ -146,8 +146,9 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
     link = LinkSettings()
     if "link" in top:
         link_keys = ck.mapping(top["link"], "link", LINK_KEYS)
-        if "url" in link_keys:
-            link = LinkSettings(url=ck.string(link_keys["url"], "link.url").strip())
+        url = ck.string(link_keys["url"], "link.url").strip() if "url" in link_keys else LinkSettings.url
+        key_file = ck.string(link_keys["key_file"], "link.key_file").strip() if "key_file" in link_keys else None
+        link = LinkSettings(url=url, key_file=key_file)
     eps_d_deg, delta_g, thrust_limit, g = limits
     rate_hz, eps_c_deg, yaw_rate_deg_s, gains = tracker
     return Mission(

@@ -56,9 +56,10 @@ class VehicleSettings:
 
 @dataclass(frozen=True)
 class LinkSettings:
-    """Where the vehicle is: a link URL (`sitl`, `udp://HOST:PORT`, ...)."""
+    """Where the vehicle is: a link URL (`sitl`, `udp://HOST:PORT`, ...), and its MAVLink 2 signing key."""
 
     url: str = "sitl"
+    key_file: str | None = None  # signing key file (mode 0600), relative to the mission file; None: sitl ephemeral
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import json
 import math
 import resource
 import signal
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -23,7 +24,7 @@ import numpy as np
 
 from gcs.control.reference import FlightReference
 from gcs.control.tracker import Tracker
-from gcs.errors import GcsError, MissionError
+from gcs.errors import GcsError, LinkError, MissionError
 from gcs.mission import load_mission
 from gcs.planning import plan_mission
 from gcs.planning.plan_file import write_plan
@@ -47,6 +48,8 @@ class FlyRequest:
     lockstep: bool | None = None  # other links: the vehicle is a lockstep emulator
     floor_z_m: float | None = None  # None: the mission's (vehicle.floor_z_m)
     connect_timeout_s: float = 10.0  # s to wait for the vehicle's HEARTBEAT
+    key_file: Path | None = None  # MAVLink 2 signing key; None: the mission's link.key_file (sitl: ephemeral)
+    unsigned: bool = False  # sitl only: no signing (the default is an ephemeral key per flight)
 
 
 def flight_dir(request: FlyRequest, name: str, wall: Callable[[], float] = time.time) -> Path:
@@ -76,6 +79,31 @@ def sigint_flag() -> Iterator[Callable[[], bool]]:
         signal.signal(signal.SIGINT, old)
 
 
+def _signing_for(request: FlyRequest, mission: Any, is_sitl: bool, tmp: Path) -> tuple[Any, Path | None]:
+    """(SigningState or None, the key file to give the emulator). A key from --key or the mission's
+    link.key_file (relative to the mission file); for sitl without one, a fresh random key in the
+    flight's private temp folder (mode 0600; the emulator gets its path, never the key itself)."""
+    from gcs.link.mavlink_link import GCS_COMPID, GCS_SYSID
+    from protocols.signing import KeyFileError, SigningState, write_key_file
+
+    key = request.key_file
+    if key is None and getattr(mission.link, "key_file", None):
+        key = Path(mission.link.key_file)
+        if not key.is_absolute():
+            key = Path(request.mission_path).parent / key
+    try:
+        if key is not None:
+            if request.unsigned:
+                raise LinkError("--unsigned contradicts the signing key given (--key or link.key_file); drop one")
+            return SigningState.from_key_file(key, GCS_SYSID, GCS_COMPID), key
+        if not is_sitl or request.unsigned:
+            return None, None
+        path = tmp / "sitl.key"
+        return SigningState(write_key_file(path), source="ephemeral"), path
+    except KeyFileError as exc:
+        raise LinkError(str(exc)) from None
+
+
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(data, indent=1, default=str) + "\n")
@@ -84,6 +112,11 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
 
 def fly(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
     """Plan and fly a mission; returns the process exit code (0 = completed)."""
+    with tempfile.TemporaryDirectory(prefix="gcs-fly-") as tmp:  # mode 0700: the ephemeral key lives here
+        return _fly(request, progress, Path(tmp))
+
+
+def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int:
     from gcs.link.mavlink_link import open_link
     from gcs.link.sitl import SitlOptions
     from gcs.link.url import parse_link_url
@@ -93,6 +126,7 @@ def fly(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
     url = request.link_url or mission.link.url
     spec = parse_link_url(url)
     is_sitl = spec.scheme == "sitl"
+    signing, key_for_vehicle = _signing_for(request, mission, is_sitl, tmp)
     lockstep = (not request.realtime) if is_sitl else bool(request.lockstep)
     step_ms = 1000.0 / mission.rate_hz
     if lockstep and abs(step_ms - round(step_ms)) > 1e-9:
@@ -119,6 +153,7 @@ def fly(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
             start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
             truth_log=str(folder / "truth.csv"),
             extra_args=("--floor-z", repr(floor_z)) if floor_z != 0.0 else (),
+            key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
         ).with_url_options(spec.options, url)
     design = result.design
     tracker = Tracker(design, ThrustCurve(mission.vehicle.mass_kg), yaw_rate_r=mission.yaw_rate_r)
@@ -133,10 +168,12 @@ def fly(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
     outcome = Outcome(exit_code=1, reason="error: the flight did not start")
     link = None
     runner = None
-    progress(f"flying {mission.name!r} over {url} ({'lockstep' if lockstep else 'real time'}), record in {folder}")
+    sig_text = f"signed ({signing.source} key)" if signing is not None else "UNSIGNED"
+    progress(f"flying {mission.name!r} over {url} ({'lockstep' if lockstep else 'real time'}, {sig_text}), "
+             f"record in {folder}")
     try:
         link = open_link(url, tlog_path=folder / "flight.tlog", sitl_options=sitl,
-                         connect_timeout_s=request.connect_timeout_s)
+                         connect_timeout_s=request.connect_timeout_s, signing=signing)
         def checkpoint(t_s: float) -> None:
             snap = Outcome(exit_code=1, reason=f"in flight (record written at flight time {t_s:.2f} s)")
             _write_json(folder / "summary.json", _summary(
@@ -200,7 +237,12 @@ def _summary(mission: Any, url: str, lockstep: bool, request: FlyRequest, is_sit
     loop["overruns"] = runner._deadlines.overruns if runner and runner._deadlines else 0
     data["loop"] = loop
     if link is not None:
-        data["link_stats"] = {**link.stats.as_dict(), "timesync": link.timesync.report()}
+        sig = link.signing_report()
+        process = getattr(link.transport, "process", None)
+        vehicle_stats = getattr(process, "exit_stats", None)
+        if vehicle_stats is not None:  # sitl: what the emulator refused (its STATS line at exit)
+            sig = {**sig, "vehicle": vehicle_stats.get("signing"), "vehicle_refused": vehicle_stats.get("sig_refused")}
+        data["link_stats"] = {**link.stats.as_dict(), "timesync": link.timesync.report(), "signing": sig}
     me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     data["timing"] = {
         "wall_time_s": wall_s,
