@@ -7,6 +7,7 @@ anchors and the plots (right) show the series lines, in their logged colors.
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from pathlib import Path
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 
 CHROMIUM = next((p for p in ("/usr/lib/chromium/chromium", "/usr/bin/chromium") if Path(p).exists()), None)
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian chromium is not installed (/usr/bin/chromium)")
+needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="Debian chromium is not installed (/usr/bin/chromium)")
 
 
 def _free_port() -> int:
@@ -28,6 +29,7 @@ def _near(img: np.ndarray, rgb: tuple[int, int, int], tol: int = 18) -> int:
     return int(np.sum(np.all(np.abs(img[:, :, :3].astype(int) - np.array(rgb)) <= tol, axis=2)))
 
 
+@needs_chromium
 def test_web_viewer_renders_the_3d_view_and_the_plots(flight, rerun_home, tmp_path):
     mpimg = pytest.importorskip("matplotlib.image")
     from cdp_pipe import Chromium
@@ -67,3 +69,40 @@ def test_web_viewer_renders_the_3d_view_and_the_plots(flight, rerun_home, tmp_pa
         board.close()
     assert min(counts.values()) > 50, counts
     assert board.stats().dropped == 0
+
+
+def _listening(port: int) -> set[str]:
+    """Local addresses listening on port (from /proc/net/tcp and tcp6), as hex strings."""
+    out = set()
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = Path(name).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for ln in lines:
+            parts = ln.split()
+            addr, p = parts[1].rsplit(":", 1)
+            if int(p, 16) == port and parts[3] == "0A":  # LISTEN
+                out.add(addr)
+    return out
+
+
+def test_served_viewer_binds_loopback_only_and_is_killed_on_close(flight, rerun_home):
+    import urllib.request
+
+    from gcs.dashboard.recorder import RerunDashboard
+    from gcs.dashboard.target import ServeWeb
+
+    grpc, web = _free_port(), _free_port()
+    board = RerunDashboard(ServeWeb(grpc, web), "cf1", flight=flight.flight)
+    pid = board.server.proc.pid
+    try:
+        html = urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10).read().decode("utf-8", "replace")
+        assert "rerun" in html.lower()
+        assert _listening(grpc) == {"0100007F"}  # 127.0.0.1, nothing on 0.0.0.0 or ::
+        assert _listening(web) == {"0100007F"}
+    finally:
+        board.close()
+    assert board.server.proc.poll() is not None
+    with pytest.raises(ProcessLookupError):
+        os.killpg(pid, 0)  # the whole process group is gone
