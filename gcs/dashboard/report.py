@@ -24,11 +24,11 @@ FIGURES: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("fig06_path_3d.png", "Figure 6: flown path against the plan", ()),
     ("fig07_position.png", "Figure 7: position per axis against the reference", ("position/x", "position/y",
                                                                                    "position/z")),
-    ("fig08_attitude.png", "Figure 8: roll, pitch, yaw against roll_r, pitch_r and +-eps_c", ("attitude",)),
-    ("fig09_virtual_inputs.png", "u_q against +-U_q (eq. 39-40)", ("virtual_input/x", "virtual_input/y",
+    ("fig08_attitude.png", "Figures 8-9: roll, pitch, yaw against roll_r, pitch_r and +-eps_c", ("attitude",)),
+    ("u_virtual_inputs.png", "u_q against +-U_q (eq. 39-40)", ("virtual_input/x", "virtual_input/y",
                                                                    "virtual_input/z")),
     ("fig10_thrust.png", "Figure 10: T_r against the reference thrust and its limits", ("thrust",)),
-    ("fig11_error_iae.png", "Position error, running IAE and loop jitter", ("error", "iae", "timing")),
+    ("error_iae_jitter.png", "Position error, running IAE and loop jitter", ("error", "iae", "timing")),
 )
 
 
