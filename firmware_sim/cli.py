@@ -1,6 +1,7 @@
 """``firmware-sim``: run one emulated Crazyflie as a MAVLink vehicle on loopback UDP.
 
-After binding it prints exactly one line ``READY udp 127.0.0.1:<port>`` to stdout. SIGTERM / SIGINT
+After binding it prints exactly one line ``READY udp 127.0.0.1:<port>`` to stdout (with ``--serial``:
+``READY serial <device>``). SIGTERM / SIGINT
 exit cleanly with code 0; SIGUSR1 toggles "mute telemetry" (nothing is sent while muted).
 User errors print one line ``error: ...`` to stderr and exit with code 2.
 """
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from firmware_sim.clock import WallClock
-from firmware_sim.link import LinkError, UdpLink, parse_link_url
+from firmware_sim.link import LinkError, SerialLink, UdpLink, parse_link_url
 from firmware_sim.mavlink_endpoint import Endpoint, StreamRates
 from firmware_sim.params import CommanderParams, LocoParams, SimConfig
 from firmware_sim.truth_log import TruthLog
@@ -44,6 +45,9 @@ class RunOptions:
     config: SimConfig
     rates: StreamRates
     truth_log: str | None
+    serial: str | None = None  # a serial device path, or "pty" (create a pseudo-terminal)
+    baud: int = 57600
+    serial_queue_bytes: int = 1024
     key_file: str | None = None  # MAVLink 2 signing key (mode 0600)
 
 
@@ -99,6 +103,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--key-file", default=None, metavar="PATH",
                    help="MAVLink 2 signing key (32 bytes, mode 0600, e.g. from `gcs keygen`): sign all output, "
                         "refuse unsigned or badly signed input (docs/security.md)")
+    p.add_argument("--attitude-quaternion-hz", type=float, default=None,
+                   help="realtime ATTITUDE_QUATERNION rate (default: --attitude-hz; 0 = off)")
+    p.add_argument("--serial", default=None, metavar="DEVICE",
+                   help="MAVLink over a serial device (e.g. /dev/ttyUSB0), or 'pty' to create a pseudo-terminal "
+                        "(its path is in the READY line) instead of UDP")
+    p.add_argument("--baud", type=int, default=57600, help="--serial baud rate; writes and reads are throttled to "
+                                                            "baud/10 bytes/s (default 57600)")
+    p.add_argument("--serial-queue-bytes", type=int, default=1024,
+                   help="--serial output queue; frames that do not fit are dropped (default 1024)")
     return p
 
 
@@ -127,7 +140,15 @@ def parse_args(argv: list[str] | None) -> RunOptions:
         raise UsageError("--speed applies to --mode realtime only; lockstep runs as fast as setpoints arrive")
     if not 1 <= a.step_ms <= 1000:
         raise UsageError(f"--step-ms {a.step_ms} must be 1..1000 (default 10)")
-    for name in ("attitude_hz", "position_hz", "sys_status_hz"):
+    if a.serial is not None and (a.listen is not None or a.connect is not None or a.port is not None):
+        raise UsageError("--serial replaces --listen / --connect / --port; give only one link")
+    if not 50 <= a.baud <= 20_000_000:
+        raise UsageError(f"--baud {a.baud} must be 50..20000000")
+    if a.serial_queue_bytes < 280:
+        raise UsageError(f"--serial-queue-bytes {a.serial_queue_bytes} must be at least 280 (one MAVLink 2 frame)")
+    if a.attitude_quaternion_hz is None:
+        a.attitude_quaternion_hz = a.attitude_hz
+    for name in ("attitude_hz", "position_hz", "sys_status_hz", "attitude_quaternion_hz"):
         val = getattr(a, name)
         if not 0 <= val <= 1000:
             raise UsageError(f"--{name.replace('_', '-')} {val} must be 0..1000 Hz")
@@ -139,8 +160,9 @@ def parse_args(argv: list[str] | None) -> RunOptions:
                            commander=commander, floor_z_m=a.floor_z)
     except ValueError as e:
         raise UsageError(f"{e}; fix --start / --start-position / --floor-z") from None
-    rates = StreamRates(a.attitude_hz, a.attitude_hz, a.position_hz, a.sys_status_hz, 1.0)
-    opts = RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log)
+    rates = StreamRates(a.attitude_hz, a.attitude_quaternion_hz, a.position_hz, a.sys_status_hz, 1.0)
+    opts = RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log,
+                      a.serial, a.baud, a.serial_queue_bytes)
     return dataclasses.replace(opts, key_file=a.key_file)
 
 
@@ -150,7 +172,11 @@ def run(opts: RunOptions) -> int:
         signing = SigningState.from_key_file(opts.key_file, 1, 1) if opts.key_file else None
     except KeyFileError as e:
         raise UsageError(f"--key-file: {e}") from None
-    link = UdpLink(parse_link_url(opts.link))
+    link: UdpLink | SerialLink
+    if opts.serial is not None:
+        link = SerialLink(opts.serial, opts.baud, opts.serial_queue_bytes)
+    else:
+        link = UdpLink(parse_link_url(opts.link))
     truth = None
     try:
         truth = TruthLog(opts.truth_log) if opts.truth_log else None
@@ -171,7 +197,10 @@ def run(opts: RunOptions) -> int:
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGUSR1, _mute)
     host, port = link.local_address
-    sys.stdout.write(f"READY udp {host}:{port}\n")
+    if isinstance(link, SerialLink):
+        sys.stdout.write(f"READY serial {link.device}\n")
+    else:
+        sys.stdout.write(f"READY udp {host}:{port}\n")
     sys.stdout.flush()
     try:
         ep.run()

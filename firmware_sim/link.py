@@ -1,13 +1,24 @@
-"""UDP link of the vehicle: ``udpin`` (listen, reply to the last sender) or ``udpout`` (send first).
+"""Links of the vehicle: UDP ``udpin`` (listen, reply to the last sender) or ``udpout`` (send first),
+and ``SerialLink`` (a serial device or a pseudo-terminal, with the baud rate's limits modelled).
 
-Loopback only: any host other than a 127.x.x.x address or ``localhost`` is refused.
+UDP is loopback only: any host other than a 127.x.x.x address or ``localhost`` is refused.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
+import os
 import socket
+import termios
+import time
+import tty
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
+
+SERIAL_BITS_PER_BYTE = 10  # 8N1: start + 8 data + stop
+PUMP_GRANULARITY_S = 0.001  # s: serial output is written in slices of at least this much wire time
 
 
 class LinkError(Exception):
@@ -99,3 +110,142 @@ class UdpLink:
     def close(self) -> None:
         """Close the socket."""
         self.sock.close()
+
+
+class SerialLink:
+    """A serial device (or a pseudo-terminal this process creates) with a radio's limits modelled.
+
+    Each direction carries at most ``baud / 10`` bytes per second (8N1): writes go into a bounded output
+    queue drained at that rate (a frame that does not fit is dropped and counted in ``tx_dropped``, as a
+    radio's buffer does); bytes read are released to the parser no faster than that rate either (so a
+    pty, whose termios baud does not throttle anything, behaves like the radio). ``path == "pty"``
+    creates a pseudo-terminal pair: the emulator keeps the master end and ``device`` names the slave
+    end for the ground station (``serial:///dev/pts/N?baud=...``).
+    """
+
+    stream = True
+
+    def __init__(self, path: str, baud: int, queue_bytes: int = 1024,
+                 now: Callable[[], float] = time.monotonic) -> None:
+        if not 50 <= baud <= 20_000_000:
+            raise LinkError(f"--baud {baud} is outside 50..20000000")
+        if queue_bytes < 280:
+            raise LinkError(f"--serial-queue-bytes {queue_bytes} must be at least 280 (one MAVLink 2 frame)")
+        self.baud = baud
+        self.queue_bytes = queue_bytes
+        self.now = now
+        self._slave: int | None = None
+        if path == "pty":
+            master, slave = os.openpty()
+            tty.setraw(slave)  # no echo or newline translation before the ground station opens it
+            self._slave = slave  # kept open: the master reads EIO while no one holds the slave
+            self.fd = master
+            self.device = os.ttyname(slave)
+        else:
+            try:
+                self.fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+            except OSError as e:
+                raise LinkError(f"cannot open serial device {path} ({e.strerror}); check the path") from None
+            with contextlib.suppress(termios.error):
+                tty.setraw(self.fd)
+            self.device = path
+        os.set_blocking(self.fd, False)
+        self.sock = self.fd  # what the endpoint's select() waits on
+        self.peer: tuple[str, int] | None = None
+        self.byte_s = SERIAL_BITS_PER_BYTE / baud  # s on the wire per byte
+        self._out = bytearray()
+        self._out_frames: deque[int] = deque()  # queued frame lengths (drop whole frames when full)
+        self._tx_free = 0.0  # when the transmitter finishes the bytes already written
+        self._rx: deque[tuple[float, bytes]] = deque()  # (release time, bytes)
+        self._rx_free = 0.0
+        self.tx_errors = 0
+        self.tx_dropped = 0  # frames dropped because the output queue was full
+        self.tx_bytes = 0
+        self.rx_bytes = 0
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        """(device, 0): the READY line names the device."""
+        return self.device, 0
+
+    def send(self, data: bytes) -> None:
+        """Queue one frame; dropped (counted) if the output queue has no room for it."""
+        if len(self._out) + len(data) > self.queue_bytes:
+            self.tx_dropped += 1
+            return
+        if not self._out:  # an idle wire: this frame's first byte starts now
+            self._tx_free = max(self._tx_free, self.now())
+        self._out += data
+        self._out_frames.append(len(data))
+        self.pump()
+
+    def pump(self) -> None:
+        """Write the bytes the wire has carried since the last call (call often)."""
+        if not self._out:
+            return
+        t = self.now()
+        n = min(len(self._out), int((t - self._tx_free) / self.byte_s + 1e-6))
+        if n <= 0:
+            return
+        try:
+            written = os.write(self.fd, bytes(self._out[:n]))
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:  # nobody on the other end (EIO) or the device is gone
+            self.tx_errors += 1
+            written = n
+        del self._out[:written]
+        self.tx_bytes += written
+        self._tx_free += written * self.byte_s
+        left = written
+        while left and self._out_frames:
+            first = self._out_frames[0]
+            if first <= left:
+                left -= first
+                self._out_frames.popleft()
+            else:
+                self._out_frames[0] = first - left
+                left = 0
+
+    def wait_hint_s(self) -> float | None:
+        """Seconds until queued output or buffered input falls due (None: nothing pending)."""
+        t = self.now()
+        hints = []
+        if self._out:
+            hints.append(max(PUMP_GRANULARITY_S, self._tx_free + self.byte_s - t))
+        if self._rx:
+            hints.append(max(0.0, self._rx[0][0] - t))
+        return min(hints) if hints else None
+
+    def recv(self) -> tuple[bytes, tuple[str, int]] | None:
+        """Bytes that have crossed the wire by now (or None)."""
+        t = self.now()
+        while True:
+            try:
+                data = os.read(self.fd, 4096)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # EIO: the other end of a pty is not open
+                break
+            if not data:
+                break
+            self.rx_bytes += len(data)
+            start = max(t, self._rx_free)
+            self._rx_free = start + len(data) * self.byte_s
+            self._rx.append((self._rx_free, data))
+        self.pump()
+        out = bytearray()
+        while self._rx and self._rx[0][0] <= t:
+            out += self._rx.popleft()[1]
+        if not out:
+            return None
+        self.peer = ("serial", 0)
+        return bytes(out), self.peer
+
+    def close(self) -> None:
+        """Close the device (and the pty's slave end)."""
+        for fd in (self.fd, self._slave):
+            if fd is not None:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._slave = None

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from firmware_sim.clock import Clock
 from firmware_sim.commander import WatchdogStage
-from firmware_sim.link import UdpLink
+from firmware_sim.link import SerialLink, UdpLink
 from firmware_sim.param_table import ParamTable
 from firmware_sim.params import MAIN_LOOP_HZ
 from firmware_sim.truth_log import TruthLog
@@ -91,7 +91,7 @@ class Endpoint:
     def __init__(
         self,
         vehicle: Vehicle,
-        link: UdpLink,
+        link: UdpLink | SerialLink,
         clock: Clock,
         mode: str = "lockstep",
         step_ms: int = 10,
@@ -204,14 +204,16 @@ class Endpoint:
     def handle_datagram(self, data: bytes) -> None:
         """Parse one datagram and act on every frame in it. Never raises."""
         self.counters.rx_datagrams += 1
-        reset_parser(self.rx)
+        stream = getattr(self.link, "stream", False)  # serial: frames may span chunks, keep the parser state
+        if not stream:
+            reset_parser(self.rx)
         try:
             msgs = self.rx.parse_buffer(data) or []
         except Exception:  # pymavlink can raise on some malformed frames despite robust parsing
             self.counters.rx_bad += 1
             reset_parser(self.rx)
             return
-        if len(self.rx.buf) - self.rx.buf_index > 0:  # trailing partial frame
+        if not stream and len(self.rx.buf) - self.rx.buf_index > 0:  # trailing partial frame
             self.counters.rx_bad += 1
         for msg in msgs:
             try:
@@ -322,10 +324,18 @@ class Endpoint:
 
     def poll(self, timeout_s: float) -> int:
         """Wait up to timeout_s for datagrams and handle all that are waiting; returns how many."""
+        hint = getattr(self.link, "wait_hint_s", None)  # serial: throttled bytes falling due
+        if hint is not None:
+            due = hint()
+            if due is not None:
+                timeout_s = min(timeout_s, due)
         try:
             ready, _, _ = select.select([self.link.sock], [], [], max(0.0, timeout_s))
         except InterruptedError:
             return 0
+        if hint is not None:
+            self.link.pump()
+            ready = True  # bytes read earlier may have crossed the wire by now
         n = 0
         if ready:
             while n < 10000:

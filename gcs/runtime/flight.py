@@ -17,7 +17,7 @@ from typing import Any, Protocol
 from gcs.control.tracker import AttitudeThrustCommand, Tracker
 from gcs.errors import LinkError
 from gcs.flatness import angle_bound
-from gcs.link.budget import budget_problem
+from gcs.link.budget import TELEMETRY_STREAMS, budget_problem
 from gcs.runtime.clock import Clock, Deadlines
 from gcs.runtime.profile import FlightProfile, Move, move_duration
 from gcs.runtime.record import FlightFigures
@@ -107,6 +107,8 @@ class FlightRunner:
         self._deadlines: Deadlines | None = None
         self._time_ms0 = 0
         self._last_progress = -math.inf
+        self.measured_stream_hz: dict[str, float] = {}  # preflight: telemetry stream rates [Hz]
+        self._window0 = (0, 0)  # (frames_in, frames_lost) when the unlock window began
 
     # ---- events and sinks ---------------------------------------------------------------------
     def event(self, t_s: float, kind: str, message: str) -> None:
@@ -270,9 +272,17 @@ class FlightRunner:
             self._deadlines = Deadlines(self.clock.now() + self.period_s, opt.rate_hz)
             self._fold(0.2)
         start_ref = prof.sample(prof.t_start_s)
+        self._window0 = (self.link.stats.frames_in, self.link.stats.frames_lost)
         t, why = self._unlock(t0, prof.t_start_s, start_ref)
-        if why is not None:
-            return self._end_motors_off(t, why)
+        problem = self._budget_problem() if why == "stale" else None
+        if problem:  # a radio too slow for the rates starves the telemetry: say so, not just "no telemetry"
+            self.event(t, "error", f"preflight failed: {problem}")
+            return self._end_motors_off(t, f"preflight failed: {problem}", code=EXIT_FAILSAFE)
+        if why is not None:  # no telemetry (or Ctrl-C) before take-off: nothing flew, but it did not complete
+            code = EXIT_INTERRUPTED if why == "interrupted" else EXIT_FAILSAFE
+            reason = "interrupted before take-off" if why == "interrupted" else "no telemetry before take-off"
+            self.event(t, "error", reason)
+            return self._end_motors_off(t, reason, code=code)
         problem = self._preflight(start_ref)
         if problem:
             self.event(t, "error", f"preflight failed: {problem}")
@@ -298,22 +308,39 @@ class FlightRunner:
             self.tick += 1
         return self._run_ticks(t0 + (self.period_s if self.opt.lockstep else 0.0), t1, cmd)
 
+    def _budget_problem(self) -> str | None:
+        """The link budget with what the vehicle actually streams: each stream's rate measured over the
+        unlock window (lockstep: one of each per setpoint), scaled up by the share of the vehicle's frames
+        lost on the way (its sequence numbers count what a full radio queue dropped). None if it fits."""
+        tel, opt, st0 = self.telemetry, self.opt, self.link.stats
+        got = st0.frames_in - self._window0[0]
+        lost = st0.frames_lost - self._window0[1]
+        offered = (got + lost) / got if got > 0 else 1.0
+        streams = {k: (opt.rate_hz if opt.lockstep else s.rate_hz() * offered)
+                   for k in TELEMETRY_STREAMS if (s := tel.streams.get(k)) is not None}
+        self.measured_stream_hz = streams
+        lost_note = f"; {lost} of the vehicle's frames lost on the way" if lost else ""
+        self.event(self.profile.t_start_s, "info", "telemetry streams: " + (
+            ", ".join(f"{k} {v:.1f} Hz" for k, v in streams.items()) or "none") + lost_note)
+        spec = getattr(self.link.transport, "spec", None)
+        baud = spec.baud if spec is not None and spec.scheme == "serial" else None
+        return budget_problem(opt.rate_hz, streams.get("LOCAL_POSITION_NED", 0.0),
+                              bool(getattr(self.link, "signing", False)), baud, self.link.describe(),
+                              streams=streams)
+
     def _preflight(self, start_ref: RefSample) -> str | None:
         tel, opt = self.telemetry, self.opt
         pos = self._unlock_positions
         expected = max(1, int(opt.unlock_s * opt.rate_hz) - 2)
+        # The budget first: over a radio too slow for the rates, the streams below arrive short anyway.
+        budget = self._budget_problem()
+        if budget:
+            return budget
         for kind in ("ATTITUDE", "LOCAL_POSITION_NED"):
             n = tel.streams.get(kind)
             got = n.count if n else 0
             if got < 0.8 * expected:
                 return f"{kind} arrived {got} times in {opt.unlock_s:g} s, expected about {expected}; check the link"
-        spec = getattr(self.link.transport, "spec", None)
-        baud = spec.baud if spec is not None and spec.scheme == "serial" else None
-        telemetry_hz = tel.streams["LOCAL_POSITION_NED"].rate_hz() if not opt.lockstep else opt.rate_hz
-        budget = budget_problem(opt.rate_hz, telemetry_hz, bool(getattr(self.link, "signing", False)), baud,
-                                self.link.describe())
-        if budget:
-            return budget
         half = pos[len(pos) // 2 :]
         spread = max(
             math.sqrt(sum((p[q] - sum(x[q] for x in half) / len(half)) ** 2 for p in half) / len(half))

@@ -1,0 +1,60 @@
+"""Shared helpers of the radio tests: emulator processes, mission copies at a radio-friendly rate."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def mission_at(rate_hz: int, out: Path) -> Path:
+    """missions/paper.yaml with tracker.rate_hz changed (nothing else)."""
+    text = (ROOT / "missions" / "paper.yaml").read_text()
+    new, n = re.subn(r"(\n  rate_hz:\s*)\d+", rf"\g<1>{rate_hz}", text)
+    assert n == 1
+    path = out / f"paper-{rate_hz}hz.yaml"
+    path.write_text(new)
+    return path
+
+
+def start_emulator(*args: str) -> tuple[subprocess.Popen, str]:
+    """Start firmware_sim with args; returns (process, the READY line's address)."""
+    proc = subprocess.Popen([sys.executable, "-m", "firmware_sim", *args], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline().split()
+    assert line[:1] == ["READY"], (line, proc.stderr.read() if proc.poll() is not None else "")
+    return proc, line[2]
+
+
+def stop(proc: subprocess.Popen) -> int:
+    """SIGTERM, then SIGKILL after 5 s; the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def fly(mission: Path, out: Path, link: str, timeout: float = 90.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(out), "--link", link],
+                          cwd=ROOT, capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
+
+
+def events(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+
+
+# The paper mission's airborne start: hover at the first waypoint (0, 0, 0), floor 1 m below.
+PAPER_START = ("--start", "airborne", "--start-position", "0,0,0", "--floor-z", "-1")
