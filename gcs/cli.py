@@ -38,6 +38,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
         mission_path=args.mission, link_url=args.link, out_dir=args.out, seed=args.seed,
         sensing="perfect" if args.perfect_sensing else "loco", realtime=args.realtime,
         lockstep=args.lockstep, connect_timeout_s=args.connect_timeout, key_file=args.key, unsigned=args.unsigned,
+        telemetry=args.telemetry == "on", zenoh_config=args.zenoh_config, zenoh_listen=args.zenoh_listen,
+        zenoh_connect=tuple(args.zenoh_connect), dashboard=args.dashboard, rrd=args.rrd,
     )
     return fly(request, progress=lambda line: print(line, flush=True))
 
@@ -53,6 +55,34 @@ def cmd_keygen(args: argparse.Namespace) -> int:
         raise LinkError(str(exc)) from None
     print(f"signing key written to {args.path} (mode 0600); give it to the vehicle too "
           f"(firmware-sim --key-file {args.path}) and fly with gcs fly --key {args.path}")
+    return 0
+
+
+def cmd_impair(args: argparse.Namespace) -> int:
+    """`gcs impair --to HOST:PORT [--loss P ...]`: a loopback UDP proxy that impairs a link (docs/faults.md)."""
+    import json
+    import signal
+    import threading
+    import time
+
+    from gcs.link.impair import Impairment, ImpairmentProxy, parse_outage, parse_target
+
+    imp = Impairment(loss=args.loss, delay_ms=args.delay_ms, jitter_ms=args.jitter_ms, duplicate=args.duplicate,
+                     reorder=args.reorder, reorder_ms=args.reorder_ms, corrupt=args.corrupt,
+                     outages=tuple(parse_outage(o) for o in args.outage or ()))
+    none = Impairment()
+    proxy = ImpairmentProxy(parse_target(args.to), imp if args.direction in ("both", "up") else none,
+                            imp if args.direction in ("both", "down") else none,
+                            listen=("127.0.0.1", args.listen), seed=args.seed)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    print(f"READY udp 127.0.0.1:{proxy.port}", flush=True)
+    try:
+        proxy.serve(stop, until_s=None if args.duration is None else time.monotonic() + args.duration)
+    finally:
+        print("STATS " + json.dumps(proxy.snapshot()), flush=True)
+        proxy.close()
     return 0
 
 
@@ -132,11 +162,35 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--key", type=Path, default=None, metavar="FILE",
                    help="MAVLink 2 signing key (gcs keygen; default: link.key_file; sitl: an ephemeral key)")
     f.add_argument("--unsigned", action="store_true", help="sitl only: fly without signing (default: signed)")
+    f.add_argument("--telemetry", choices=("on", "off"), default="on",
+                   help="publish the flight on the Zenoh bus (default on; docs/telemetry.md)")
+    f.add_argument("--zenoh-listen", default=None, metavar="ENDPOINT",
+                   help="endpoint of the embedded Zenoh peer (default tcp/127.0.0.1:7447)")
+    f.add_argument("--zenoh-connect", action="append", default=[], metavar="ENDPOINT",
+                   help="also connect to this Zenoh router (repeatable), e.g. tcp/192.0.2.10:7447")
+    f.add_argument("--zenoh-config", type=Path, default=None, metavar="FILE", help="a Zenoh JSON5 config, used as is")
+    f.add_argument("--dashboard", nargs="?", const="spawn", choices=("spawn", "serve"), default=None,
+                   help="show the flight live in Rerun: spawn a viewer (default) or serve the web viewer on loopback")
+    f.add_argument("--rrd", action="store_true", help="also save the dashboard recording as FLIGHT/flight.rrd")
     f.set_defaults(func=cmd_fly)
     k = sub.add_parser("keygen", help="write a new MAVLink 2 signing key file (32 bytes, mode 0600)")
     k.add_argument("path", type=Path, help="key file to create")
     k.add_argument("--force", action="store_true", help="replace an existing key file")
     k.set_defaults(func=cmd_keygen)
+    i = sub.add_parser("impair", help="loopback UDP proxy with loss, delay, jitter, duplication, reordering, "
+                                      "corruption and outages (tests and demos; docs/faults.md)")
+    i.add_argument("--to", required=True, metavar="HOST:PORT", help="the vehicle (loopback), e.g. 127.0.0.1:14560")
+    i.add_argument("--listen", type=int, default=0, metavar="PORT", help="front port on 127.0.0.1 (0 = free port)")
+    for name, unit in (("loss", "probability"), ("duplicate", "probability"), ("reorder", "probability"),
+                       ("corrupt", "probability"), ("delay-ms", "ms"), ("jitter-ms", "ms")):
+        i.add_argument(f"--{name}", type=float, default=0.0, help=f"{unit} (default 0)")
+    i.add_argument("--reorder-ms", type=float, default=5.0, help="hold-back of a reordered datagram (default 5)")
+    i.add_argument("--outage", action="append", metavar="START_S:DURATION_S",
+                   help="drop everything for DURATION_S from START_S after the first datagram (repeatable)")
+    i.add_argument("--direction", choices=("both", "up", "down"), default="both", help="which way to impair")
+    i.add_argument("--seed", type=int, default=0, help="seed of the random generator")
+    i.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s (default: Ctrl-C)")
+    i.set_defaults(func=cmd_impair)
     _add_dashboard_commands(sub)
     return parser
 

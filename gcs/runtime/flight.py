@@ -29,6 +29,8 @@ from protocols.setpoint import encode_attitude_target
 EXIT_COMPLETED = 0
 EXIT_FAILSAFE = 4
 EXIT_INTERRUPTED = 130
+FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe")
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 3, 4, 5, 6
 
 
 class Sink(Protocol):
@@ -107,6 +109,10 @@ class FlightRunner:
         self._deadlines: Deadlines | None = None
         self._time_ms0 = 0
         self._last_progress = -math.inf
+        self.vehicle_problem: str | None = None  # restarted / rebooted / locked: why the flight was aborted
+        self._hb_seen = 0  # vehicle HEARTBEATs already judged
+        self._hb_active = False  # an ACTIVE HEARTBEAT was seen while flying
+        self._warned_level_out = False
         self.measured_stream_hz: dict[str, float] = {}  # preflight: telemetry stream rates [Hz]
         self._window0 = (0, 0)  # (frames_in, frames_lost) when the unlock window began
 
@@ -138,11 +144,13 @@ class FlightRunner:
                 return True
             give_up = self.perf() + self.opt.telemetry_timeout_s
             before = tel.position_time_ms
-            while tel.position_time_ms <= before:
+            while tel.position_time_ms <= before and tel.restart is None:
                 left = give_up - self.perf()
                 if left <= 0:
                     return False
                 self._fold(min(left, 0.05))
+            if tel.restart is not None:  # a new vehicle process answers: its time went back
+                return False
             self.clock.sleep_until(tel.position_time_ms / 1000.0)  # lockstep time = vehicle time
             self._awaiting_reply = False
             return True
@@ -194,7 +202,9 @@ class FlightRunner:
         link_every = max(1, round(self.opt.link_period_s / self.period_s))
         while t < t_until - 1e-9:
             if not self._wait_tick():
-                return t, "stale"
+                return t, "vehicle" if self._check_vehicle(t) else "stale"
+            if self._check_vehicle(t):
+                return t, "vehicle"
             if stop_on_interrupt and self.interrupted():
                 return t, "interrupted"
             state = self.telemetry.state()
@@ -288,6 +298,8 @@ class FlightRunner:
             self.event(t, "error", f"preflight failed: {problem}")
             return self._end_motors_off(t, f"preflight failed: {problem}", code=EXIT_FAILSAFE)
         t, why = self._run_ticks(t, prof.t_end_s, self._track(prof))
+        if why == "vehicle":
+            return self._vehicle_abort(t)
         if why == "stale":
             return self._failsafe(t)
         if why == "interrupted":
@@ -370,11 +382,22 @@ class FlightRunner:
         t16 = int(hover16 * self.opt.failsafe_thrust_fraction)
         ref = state and RefSample(state.p_W, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         t_end = t + duration
+        t_lost, lost_ms = t, self.telemetry.position_time_ms
         while t < t_end - 1e-9:  # open loop: no telemetry needed, one fresh setpoint per tick
             if not self.opt.lockstep:
-                self._wait_tick()
+                fresh = self._wait_tick()
             else:
                 self._fold(0.0)
+                fresh = True
+            if self._check_vehicle(t):
+                return self._vehicle_abort(t)
+            if fresh and self.telemetry.position_time_ms > lost_ms and self.telemetry.state() is not None:
+                gap = t - t_lost + self.opt.telemetry_timeout_s
+                t = self._land_now(t, f"telemetry back after about {gap:.2f} s: landing under control")
+                if self.vehicle_problem is not None:
+                    return self._vehicle_abort(t)
+                return self._end_motors_off(t, f"failsafe: telemetry lost for about {gap:.2f} s, landed under control",
+                                            code=EXIT_FAILSAFE)
             self._send(0.0, 0.0, state.yaw if state else 0.0, 0.0, t16)
             self.tick += 1
             if self._deadlines is not None:
@@ -383,9 +406,41 @@ class FlightRunner:
         del ref
         return self._end_motors_off(t, "failsafe: telemetry lost", code=EXIT_FAILSAFE, need_telemetry=False)
 
-    def _land_now(self, t: float) -> float:
-        """Ctrl-C: land from where the vehicle is (a quintic down to the floor), then return."""
-        self.event(t, "info", "interrupted: landing")
+    def _check_vehicle(self, t: float) -> bool:
+        """True (and ``vehicle_problem`` set) if the vehicle restarted (its time_boot_ms went back), rebooted
+        in flight (HEARTBEAT STANDBY after ACTIVE while we command thrust) or locked (HEARTBEAT EMERGENCY)."""
+        if self.vehicle_problem is not None:
+            return True
+        tel = self.telemetry
+        if tel.restart is not None:
+            self.vehicle_problem = f"vehicle restarted ({tel.restart})"
+            return True
+        if self._phase not in FLYING_PHASES or tel.heartbeats == self._hb_seen:
+            return False
+        self._hb_seen = tel.heartbeats
+        status = tel.system_status
+        if status == MAV_STATE_ACTIVE:
+            self._hb_active = True
+        elif status == MAV_STATE_EMERGENCY:
+            self.vehicle_problem = "vehicle locked by its watchdog (HEARTBEAT EMERGENCY: motors off until reboot)"
+        elif status == MAV_STATE_STANDBY and self._hb_active:
+            self.vehicle_problem = "vehicle rebooted in flight (HEARTBEAT STANDBY while commanding thrust)"
+        elif status == MAV_STATE_CRITICAL and not self._warned_level_out:
+            self._warned_level_out = True
+            self.event(t, "warning", "the vehicle levels out (its setpoint watchdog): setpoints are not arriving")
+        return self.vehicle_problem is not None
+
+    def _vehicle_abort(self, t: float) -> Outcome:
+        """A restarted, rebooted or locked vehicle: its controller state is gone; stop the motors, end."""
+        reason = self.vehicle_problem or "vehicle problem"
+        self.event(t, "failsafe", f"{reason}: motors off")
+        self._set_phase(t, "failsafe")
+        return self._end_motors_off(t, f"failsafe: {reason}", code=EXIT_FAILSAFE, need_telemetry=False)
+
+    def _land_now(self, t: float, note: str = "interrupted: landing") -> float:
+        """Ctrl-C (or telemetry back after a failsafe): land from where the vehicle is (a quintic down to the
+        floor), then return."""
+        self.event(t, "info", note)
         state = self.telemetry.state()
         if state is None:
             return t

@@ -8,6 +8,7 @@ summary.json and events.jsonl are written in a `finally`, so an aborted flight i
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import resource
@@ -48,6 +49,13 @@ class FlyRequest:
     lockstep: bool | None = None  # other links: the vehicle is a lockstep emulator
     floor_z_m: float | None = None  # None: the mission's (vehicle.floor_z_m)
     connect_timeout_s: float = 10.0  # s to wait for the vehicle's HEARTBEAT
+    telemetry: bool = True  # publish on the Zenoh bus (docs/telemetry.md)
+    zenoh_config: Path | None = None  # a JSON5 file used as is
+    zenoh_listen: str | None = None  # endpoint of the embedded peer (default tcp/127.0.0.1:7447)
+    zenoh_connect: tuple[str, ...] = ()  # routers to connect to (dashboards on other machines)
+    dashboard: str | None = None  # None | spawn | serve: a live Rerun viewer
+    rrd: bool = False  # also save FLIGHT/flight.rrd
+    vehicle_id: str = "cf1"
     key_file: Path | None = None  # MAVLink 2 signing key; None: the mission's link.key_file (sitl: ephemeral)
     unsigned: bool = False  # sitl only: no signing (the default is an ephemeral key per flight)
 
@@ -102,6 +110,27 @@ def _signing_for(request: FlyRequest, mission: Any, is_sitl: bool, tmp: Path) ->
         return SigningState(write_key_file(path), source="ephemeral"), path
     except KeyFileError as exc:
         raise LinkError(str(exc)) from None
+
+
+def _write_events(folder: Path, runner: FlightRunner | None) -> None:
+    """events.jsonl, rewritten whole (atomic replace): one JSON object per event."""
+    tmp = folder / "events.jsonl.tmp"
+    with tmp.open("w") as f:
+        for ev in (runner.events if runner else []):
+            f.write(json.dumps({"t_s": ev.t_s, "kind": ev.kind, "message": ev.message}) + "\n")
+    tmp.replace(folder / "events.jsonl")
+
+
+def telemetry_config(request: FlyRequest) -> Any:
+    """The Zenoh configuration the request asks for, or None with telemetry off."""
+    from gcs.telemetry.config import TelemetryConfig, loopback_endpoint
+
+    if not request.telemetry:
+        return None
+    if request.zenoh_config is not None:
+        return TelemetryConfig.from_file(request.zenoh_config)
+    listen = (request.zenoh_listen,) if request.zenoh_listen else (loopback_endpoint(),)
+    return TelemetryConfig(listen=listen, connect=request.zenoh_connect)
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
@@ -168,6 +197,21 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     outcome = Outcome(exit_code=1, reason="error: the flight did not start")
     link = None
     runner = None
+    sink_stats: dict[str, Any] = {}
+    from gcs.dashboard.plug import FlightSinks
+    from gcs.telemetry.flight import flight_description_from_result
+    from protocols.bus import encode_flight
+
+    # Telemetry opens before the link: a bad Zenoh config or a port in use fails before anything flies.
+    sinks = FlightSinks.open(request.vehicle_id, folder, zenoh=telemetry_config(request),
+                             dashboard=request.dashboard, rrd=request.rrd)  # type: ignore[arg-type]
+    try:
+        description = flight_description_from_result(result, request.vehicle_id)
+        (folder / "flight.json").write_bytes(encode_flight(description))
+        sinks.publish_flight(description)
+    except BaseException:
+        sinks.close()
+        raise
     sig_text = f"signed ({signing.source} key)" if signing is not None else "UNSIGNED"
     progress(f"flying {mission.name!r} over {url} ({'lockstep' if lockstep else 'real time'}, {sig_text}), "
              f"record in {folder}")
@@ -179,9 +223,10 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
             _write_json(folder / "summary.json", _summary(
                 mission, url, lockstep, request, False, snap, figures, runner, link, result,
                 time.monotonic() - wall_start, folder))
+            _write_events(folder, runner)  # a killed ground station still leaves its events up to here
 
         with sigint_flag() as interrupted:
-            runner = FlightRunner(link, profile, tracker, clock, options, figures,
+            runner = FlightRunner(link, profile, tracker, clock, options, figures, sinks=sinks.sinks,
                                   progress=progress, interrupted=interrupted, checkpoint=checkpoint)
             outcome = runner.run()
     except GcsError as exc:
@@ -193,12 +238,12 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     finally:
         if link is not None:
             link.close()
+        sink_stats = {name: dataclasses.asdict(st) for name, st in sinks.close().items()}
         summary = _summary(mission, url, lockstep, request, sitl is not None, outcome, figures, runner, link,
                            result, time.monotonic() - wall_start, folder)
+        summary["telemetry"] = {"sinks": sink_stats}
         _write_json(folder / "summary.json", summary)
-        with (folder / "events.jsonl").open("w") as f:
-            for ev in (runner.events if runner else []):
-                f.write(json.dumps({"t_s": ev.t_s, "kind": ev.kind, "message": ev.message}) + "\n")
+        _write_events(folder, runner)
     g = summary["guarantees"]
     truth = summary.get("iae_truth")
     progress(f"{outcome.reason}: IAE {summary['iae']:.4f} m s (estimate)"

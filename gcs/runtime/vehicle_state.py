@@ -28,6 +28,9 @@ class StreamStat:
         return (self.count - 1) / span if self.count > 1 and span > 0 else 0.0
 
 
+RESTART_JUMP_MS = 500  # a time_boot_ms this far behind the last one is a restart, not reordering
+
+
 @dataclass
 class TelemetryState:
     """Latest ATTITUDE and LOCAL_POSITION_NED (converted to the paper's conventions) and stream stats."""
@@ -39,12 +42,17 @@ class TelemetryState:
     position_time_ms: int = -1
     position_rx_s: float = float("-inf")  # ground-station clock when the last position arrived
     system_status: int | None = None
+    heartbeats: int = 0  # vehicle HEARTBEATs folded in
+    stale_samples: int = 0  # ATTITUDE / LOCAL_POSITION_NED older than the last one (reordered, duplicated): ignored
+    restart: str | None = None  # set once time_boot_ms jumps back by more than RESTART_JUMP_MS: the vehicle restarted
     streams: dict[str, StreamStat] = field(default_factory=dict)
 
     def update(self, msg: Any, rx_s: float) -> bool:
         """Fold one message in; True if it was a new LOCAL_POSITION_NED (the tick's state sample)."""
         kind = msg.get_type()
         self.streams.setdefault(kind, StreamStat()).seen(rx_s)
+        if kind in ("ATTITUDE", "LOCAL_POSITION_NED") and not self._fresh(kind, int(msg.time_boot_ms)):
+            return False
         if kind == "ATTITUDE":
             rpy, _ = paper_state_from_attitude(
                 msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed
@@ -59,6 +67,18 @@ class TelemetryState:
             return new
         elif kind == "HEARTBEAT":
             self.system_status = int(msg.system_status)
+            self.heartbeats += 1
+        return False
+
+    def _fresh(self, kind: str, t_ms: int) -> bool:
+        """False for a sample older than the last of its kind (reordered or duplicated on the way); a jump
+        back by more than RESTART_JUMP_MS means a new vehicle process (or a firmware that reset its clock)."""
+        last = self.attitude_time_ms if kind == "ATTITUDE" else self.position_time_ms
+        if t_ms >= last:
+            return True
+        if last - t_ms > RESTART_JUMP_MS and self.restart is None:
+            self.restart = f"{kind} time_boot_ms went back from {last} to {t_ms} ms"
+        self.stale_samples += 1
         return False
 
     def state(self) -> VehicleState | None:

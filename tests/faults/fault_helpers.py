@@ -1,0 +1,75 @@
+"""Shared pieces of the fault and security tests: an emulator process, a signing key, a flight process."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from protocols.signing import write_key_file
+
+
+def make_key(folder: Path, name: str = "flight.key") -> Path:
+    """A fresh signing key file (mode 0600)."""
+    path = folder / name
+    write_key_file(path)
+    return path
+
+
+def start_emulator(*args: str, port: int = 0) -> tuple[subprocess.Popen, int]:
+    """firmware_sim on 127.0.0.1:port (0 = free); returns (process, port) after its READY line."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "firmware_sim", "--listen", f"udpin:127.0.0.1:{port}", *args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    line = proc.stdout.readline().split()
+    assert line[:2] == ["READY", "udp"], (line, proc.stderr.read() if proc.poll() is not None else "")
+    return proc, int(line[2].rsplit(":", 1)[1])
+
+
+def stop_emulator(proc: subprocess.Popen) -> dict | None:
+    """SIGTERM (SIGKILL after 5 s); returns the emulator's STATS line (with a key), else None."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    out = proc.stdout.read() if proc.stdout else ""
+    for line in out.splitlines():
+        if line.startswith("STATS "):
+            return json.loads(line[6:])
+    return None
+
+
+def start_fly(mission: str, out: Path, *extra: str) -> subprocess.Popen:
+    """`gcs fly` as a user runs it (its own session, so a test can signal it alone)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "fly", mission, "--out", str(out), *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )
+
+
+def wait_for_phase(out: Path, phase: str, timeout_s: float = 60.0) -> float:
+    """Wait until the flight's checkpointed events.jsonl shows ``phase``; returns its flight time."""
+    deadline = time.monotonic() + timeout_s
+    events = out / "events.jsonl"
+    while time.monotonic() < deadline:
+        if events.exists():
+            for line in events.read_text().splitlines():
+                try:
+                    ev = json.loads(line)
+                except ValueError:
+                    continue
+                if ev["kind"] == "phase" and ev["message"] == phase:
+                    return float(ev["t_s"])
+        time.sleep(0.02)
+    raise AssertionError(f"phase {phase!r} not reached within {timeout_s} s")
+
+
+def summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
