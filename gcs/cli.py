@@ -40,6 +40,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         lockstep=args.lockstep, connect_timeout_s=args.connect_timeout, key_file=args.key, unsigned=args.unsigned,
         telemetry=args.telemetry == "on", zenoh_config=args.zenoh_config, zenoh_listen=args.zenoh_listen,
         zenoh_connect=tuple(args.zenoh_connect), dashboard=args.dashboard, rrd=args.rrd,
+        wait_dashboard_s=args.wait_dashboard,
     )
     return fly(request, progress=lambda line: print(line, flush=True))
 
@@ -172,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--dashboard", nargs="?", const="spawn", choices=("spawn", "serve"), default=None,
                    help="show the flight live in Rerun: spawn a viewer (default) or serve the web viewer on loopback")
     f.add_argument("--rrd", action="store_true", help="also save the dashboard recording as FLIGHT/flight.rrd")
+    f.add_argument("--wait-dashboard", type=float, default=0.0, metavar="S",
+                   help="wait up to S seconds for a `gcs dashboard` (a bus subscriber) before connecting")
     f.set_defaults(func=cmd_fly)
     k = sub.add_parser("keygen", help="write a new MAVLink 2 signing key file (32 bytes, mode 0600)")
     k.add_argument("path", type=Path, help="key file to create")

@@ -56,6 +56,7 @@ class FlyRequest:
     dashboard: str | None = None  # None | spawn | serve: a live Rerun viewer
     rrd: bool = False  # also save FLIGHT/flight.rrd
     vehicle_id: str = "cf1"
+    wait_dashboard_s: float = 0.0  # wait up to this long for a bus subscriber before connecting
     key_file: Path | None = None  # MAVLink 2 signing key; None: the mission's link.key_file (sitl: ephemeral)
     unsigned: bool = False  # sitl only: no signing (the default is an ephemeral key per flight)
 
@@ -209,6 +210,11 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         description = flight_description_from_result(result, request.vehicle_id)
         (folder / "flight.json").write_bytes(encode_flight(description))
         sinks.publish_flight(description)
+        if request.wait_dashboard_s > 0 and "zenoh" in sinks.names:
+            pub = sinks.sinks[sinks.names.index("zenoh")]
+            seen = pub.wait_for_subscriber(request.wait_dashboard_s)  # type: ignore[attr-defined]
+            progress("dashboard subscribed" if seen else
+                     f"no dashboard subscribed within {request.wait_dashboard_s:g} s; flying anyway")
     except BaseException:
         sinks.close()
         raise

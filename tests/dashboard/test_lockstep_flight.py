@@ -1,8 +1,5 @@
-"""A real lockstep `gcs fly` (emulator child process, ~2 s) with the Zenoh and Rerun sinks plugged in.
-
-`gcs fly --dashboard` is not wired yet, so the test opens the sinks with gcs.dashboard.plug.FlightSinks
-(what the loop will call) and hands them to the real FlightRunner by wrapping the class gcs.runtime.fly
-uses: the flight, the link, the emulator and the folder are real.
+"""A real lockstep `gcs fly --rrd --zenoh-listen ... --wait-dashboard` (emulator child process, ~2 s):
+the .rrd the flight saved, a bus subscriber that joined before take-off, and a replay of the folder.
 """
 
 from __future__ import annotations
@@ -16,12 +13,9 @@ from rrd_read import rrd_rows
 
 import gcs.runtime.fly as fly_mod
 from gcs.dashboard.flight_dir import load_flight_dir, read_tlog
-from gcs.dashboard.plug import FlightSinks
 from gcs.dashboard.series import entity_rows
 from gcs.mission import load_mission
-from gcs.planning import plan_mission
 from gcs.telemetry import TelemetryConfig
-from gcs.telemetry.flight import flight_description_from_result
 from gcs.telemetry.subscriber import BusSubscriber
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -31,47 +25,29 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
 MISSION = ROOT / "missions" / "floor-start.yaml"
 
 
 @pytest.fixture(scope="module")
-def lockstep_flight(rerun_home, tmp_path_factory, monkeypatch_module):
+def lockstep_flight(rerun_home, tmp_path_factory):
     folder = tmp_path_factory.mktemp("fly") / "flight"
     live = folder / "flight.rrd"
     port = free_port()
-    mission = load_mission(MISSION)
-    desc = flight_description_from_result(plan_mission(mission), "cf1")
-    sinks = FlightSinks.open("cf1", folder, zenoh=TelemetryConfig.loopback_publisher(port), rrd=True)
-    assert sinks.names == ["zenoh", "rerun-rrd"]
-    pub = sinks.sinks[0]
     sub = BusSubscriber(TelemetryConfig.loopback_subscriber(port))
-    assert pub.wait_for_subscriber(10.0)
-    sinks.publish_flight(desc)
-    real_runner = fly_mod.FlightRunner
-
-    def runner_with_sinks(*args, **kwargs):
-        kwargs["sinks"] = sinks.sinks
-        return real_runner(*args, **kwargs)
-
-    monkeypatch_module.setattr(fly_mod, "FlightRunner", runner_with_sinks)
     try:
-        code = fly_mod.fly(fly_mod.FlyRequest(mission_path=MISSION, out_dir=folder, sensing="perfect"),
-                           progress=lambda _line: None)
-        assert pub.flush(20.0)
+        request = fly_mod.FlyRequest(mission_path=MISSION, out_dir=folder, sensing="perfect", rrd=True,
+                                     zenoh_listen=f"tcp/127.0.0.1:{port}", wait_dashboard_s=20.0)
+        lines: list[str] = []
+        code = fly_mod.fly(request, progress=lines.append)
+        assert "dashboard subscribed" in lines
     finally:
-        stats = sinks.close()
         received = list(sub.messages(idle_timeout_s=1.0))
         sub.close()
-    pub_stats, board_stats = stats["zenoh"], stats["rerun-rrd"]
-    return {"code": code, "folder": folder, "live": live, "received": received, "pub": pub_stats,
-            "board": board_stats}
-
-
-@pytest.fixture(scope="module")
-def monkeypatch_module():
-    mp = pytest.MonkeyPatch()
-    yield mp
-    mp.undo()
+    sinks = json.loads((folder / "summary.json").read_text())["telemetry"]["sinks"]
+    return {"code": code, "folder": folder, "live": live, "received": received, "pub": sinks["zenoh"],
+            "board": sinks["rerun-rrd"]}
 
 
 def _setpoints(folder: Path) -> int:
@@ -87,9 +63,9 @@ def test_lockstep_flight_rrd_has_every_entity_with_the_expected_rows(lockstep_fl
     events = [json.loads(x) for x in (f["folder"] / "events.jsonl").read_text().splitlines()]
     n_links = sum(1 for m in f["received"] if m.kind == "link")
     assert n_links >= 25  # one a second over a ~27 s flight
-    assert f["board"].dropped == 0
-    assert f["board"].errors == 0
-    assert f["board"].handled == f["board"].submitted == n_ticks + len(events) + n_links + 1  # + the description
+    assert f["board"]["dropped"] == 0
+    assert f["board"]["errors"] == 0
+    assert f["board"]["handled"] == f["board"]["submitted"] == n_ticks + len(events) + n_links + 1  # + the description
     rows = rrd_rows(f["live"])
     assert dict(rows) == entity_rows("cf1", n_ticks, len(events), n_links)
     assert rows["/world/cf1/vehicle"] == n_ticks > 2600
@@ -98,8 +74,8 @@ def test_lockstep_flight_rrd_has_every_entity_with_the_expected_rows(lockstep_fl
 def test_lockstep_flight_reaches_a_subscriber_in_order(lockstep_flight):
     f = lockstep_flight
     ticks = [m.value for m in f["received"] if m.kind == "tick"]
-    assert f["pub"].dropped == 0
-    assert f["pub"].errors == 0
+    assert f["pub"]["dropped"] == 0
+    assert f["pub"]["errors"] == 0
     assert [t.tick for t in ticks] == list(range(1, len(ticks) + 1))  # tick 0 is the priming setpoint
     phases = [m.value.message for m in f["received"] if m.kind == "event" and m.value.kind == "phase"]
     assert phases == ["connect", "unlock", "takeoff", "settle", "track", "hover", "land", "motors_off", "done"]
