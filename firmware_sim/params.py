@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from protocols.loco_room import DEFAULT_ANCHORS_W
 from protocols.thrust import DEFAULT_MASS_KG
 
 MAIN_LOOP_HZ = 1000  # Hz: stabilizer main loop (FW RATE_MAIN_LOOP)
@@ -80,19 +81,11 @@ class CommanderParams:
 
 
 def default_anchors() -> tuple[tuple[float, float, float], ...]:
-    """Six anchors around a 4 x 4 x 3 m room centred on the origin (world z-up, metres).
-
-    Four at floor level in alternate corners and two near the ceiling, mixing heights so the
-    vertical axis is observable (a planar constellation would leave z ambiguous).
+    """Six anchors around a 4 x 4 x 3 m room centred on the origin (world z-up, metres): the default room
+    both sides share (protocols/loco_room.py). Four low in alternate corners and two high, mixing heights
+    so the vertical axis is observable (a planar constellation would leave z ambiguous).
     """
-    return (
-        (-2.0, -2.0, 0.1),
-        (2.0, -2.0, 2.9),
-        (2.0, 2.0, 0.1),
-        (-2.0, 2.0, 2.9),
-        (0.0, -2.0, 1.5),
-        (0.0, 2.0, 1.5),
-    )
+    return DEFAULT_ANCHORS_W
 
 
 @dataclass(frozen=True)

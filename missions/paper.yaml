@@ -36,5 +36,13 @@ vehicle:
   mass_kg: 0.03166              # project default: reproduces T_limit = 20.18 m/s^2 with the Foerster curve
   start: airborne               # the paper starts in hover at the first waypoint
   floor_z_m: -1.0               # project choice: the paper's origin is its start hover point; the floor is 1 m below
+room:                           # project choice: the paper lists six anchors but not where; these surround
+  anchors_m:                    # the trajectory (x, y in [0, 2] m) in a 4 x 4 x 3 m room with its floor at z = -1
+    - [-1.0, -1.0, -0.9]
+    - [3.0, -1.0, 1.9]
+    - [3.0, 3.0, -0.9]
+    - [-1.0, 3.0, 1.9]
+    - [1.0, -1.0, 0.5]
+    - [1.0, 3.0, 0.5]
 link:
   url: sitl                     # the software-in-the-loop emulator

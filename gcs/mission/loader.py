@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import yaml
 from yaml.nodes import Node, ScalarNode
 
@@ -24,10 +25,12 @@ from gcs.mission.model import (
     Boundary,
     LinkSettings,
     Mission,
+    RoomSettings,
     SplineSettings,
     Vec3,
     VehicleSettings,
 )
+from protocols.loco_room import MAX_ANCHORS, MIN_ANCHORS
 from protocols.thrust import G
 
 SCHEMA_VERSION = 1
@@ -45,6 +48,7 @@ TOP_KEYS = {
     "flight": True,
     "vehicle": False,
     "link": False,
+    "room": False,
 }
 WAYPOINT_KEYS = {"positions_m": True, "times_s": True}
 BOUNDARY_KEYS = {
@@ -67,6 +71,7 @@ GAIN_KEYS = {"k1": True, "k2": True}
 FLIGHT_KEYS = {"hover_s": True}
 VEHICLE_KEYS = {"mass_kg": False, "start": False, "floor_z_m": False}
 LINK_KEYS = {"url": False, "key_file": False}
+ROOM_KEYS = {"anchors_m": True}
 
 HINTS = {
     "schema_version": "schema_version: 1",
@@ -149,6 +154,7 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
         url = ck.string(link_keys["url"], "link.url").strip() if "url" in link_keys else LinkSettings.url
         key_file = ck.string(link_keys["key_file"], "link.key_file").strip() if "key_file" in link_keys else None
         link = LinkSettings(url=url, key_file=key_file)
+    room = _room(ck, top["room"]) if "room" in top else RoomSettings()
     eps_d_deg, delta_g, thrust_limit, g = limits
     rate_hz, eps_c_deg, yaw_rate_deg_s, gains = tracker
     return Mission(
@@ -167,6 +173,7 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
         yaw_rate_r=math.radians(yaw_rate_deg_s),
         vehicle=vehicle,
         link=link,
+        room=room,
         g=g,
         source=source,
     )
@@ -202,6 +209,21 @@ def load_mission(path: str | Path) -> Mission:
 
 
 # -- sections --------------------------------------------------------------------------------------
+def _room(ck: Checker, node: Node) -> RoomSettings:
+    room = ck.mapping(node, "room", ROOM_KEYS)
+    a_node = room["anchors_m"]
+    items = ck.sequence(a_node, "room.anchors_m", "a list of [x, y, z] anchor positions in m")
+    if not MIN_ANCHORS <= len(items) <= MAX_ANCHORS:
+        ck.fail(a_node, "room.anchors_m", show(a_node), f"{len(items)} anchors",
+                f"give {MIN_ANCHORS} to {MAX_ANCHORS} anchors (Loco two-way ranging)")
+    anchors = tuple(ck.vec3(n, f"room.anchors_m[{i}]", "m") for i, n in enumerate(items))
+    centred = np.array(anchors) - np.mean(anchors, axis=0)
+    if np.linalg.matrix_rank(centred, tol=1e-3) < 3:
+        ck.fail(a_node, "room.anchors_m", show(a_node), "the anchors lie in one plane (or on a line)",
+                "place them at different heights so that z is observable")
+    return RoomSettings(anchors_W=anchors)
+
+
 def _waypoints(ck: Checker, node: Node) -> tuple[tuple[Vec3, ...], tuple[float, ...]]:
     wp = ck.mapping(node, "waypoints", WAYPOINT_KEYS)
     pos_node, time_node = wp["positions_m"], wp["times_s"]

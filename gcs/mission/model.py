@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from protocols.loco_room import DEFAULT_ANCHORS_W
 from protocols.thrust import DEFAULT_MASS_KG, G
 
 Vec3 = tuple[float, float, float]
@@ -63,6 +64,13 @@ class LinkSettings:
 
 
 @dataclass(frozen=True)
+class RoomSettings:
+    """The Loco anchors of the room (world z-up, metres); the emulator ranges to them, dashboards draw them."""
+
+    anchors_W: tuple[Vec3, ...] = DEFAULT_ANCHORS_W
+
+
+@dataclass(frozen=True)
 class Mission:
     """A whole mission: trajectory constraints (Table 1), tracker settings (Table 2), flight settings."""
 
@@ -81,6 +89,7 @@ class Mission:
     yaw_rate_r: float = 0.0  # rad/s, the yaw-rate input (the paper: 0)
     vehicle: VehicleSettings = field(default_factory=VehicleSettings)
     link: LinkSettings = field(default_factory=LinkSettings)
+    room: RoomSettings = field(default_factory=RoomSettings)
     g: float = G  # m/s^2
     source: str = "<memory>"  # where the mission came from, for messages
 

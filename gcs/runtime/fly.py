@@ -33,6 +33,7 @@ from gcs.runtime.clock import Clock, LockstepClock, WallClock
 from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures
+from protocols.loco_room import anchors_arg
 from protocols.thrust import ThrustCurve
 
 
@@ -134,6 +135,38 @@ def telemetry_config(request: FlyRequest) -> Any:
     return TelemetryConfig(listen=listen, connect=request.zenoh_connect)
 
 
+def _free_loopback_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def open_sinks(request: FlyRequest, folder: Path, progress: Callable[[str], None]) -> Any:
+    """The flight's telemetry sinks. If the DEFAULT bus port is taken (another flight on this machine),
+    the embedded peer moves to a free loopback port and says where; an explicit endpoint or config fails."""
+    from gcs.dashboard.plug import FlightSinks
+    from gcs.telemetry.config import TelemetryConfig, TelemetryError, loopback_endpoint
+
+    config = telemetry_config(request)
+
+    def attempt(cfg: Any) -> Any:
+        return FlightSinks.open(request.vehicle_id, folder, zenoh=cfg, dashboard=request.dashboard,  # type: ignore[arg-type]
+                                rrd=request.rrd)
+
+    explicit = request.zenoh_listen is not None or request.zenoh_config is not None
+    try:
+        return attempt(config)
+    except TelemetryError as exc:
+        if config is None or explicit or "in use" not in str(exc):
+            raise
+    endpoint = loopback_endpoint(_free_loopback_port())
+    progress(f"telemetry: {loopback_endpoint()} is in use (another flight?); publishing on {endpoint} "
+             f"(gcs dashboard --connect {endpoint})")
+    return attempt(TelemetryConfig(listen=(endpoint,), connect=request.zenoh_connect))
+
+
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(data, indent=1, default=str) + "\n")
@@ -182,7 +215,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
             sensing=request.sensing, start=start,
             start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
             truth_log=str(folder / "truth.csv"),
-            extra_args=("--floor-z", repr(floor_z)) if floor_z != 0.0 else (),
+            extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}"),
             key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
         ).with_url_options(spec.options, url)
     design = result.design
@@ -199,22 +232,20 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     link = None
     runner = None
     sink_stats: dict[str, Any] = {}
-    from gcs.dashboard.plug import FlightSinks
     from gcs.telemetry.flight import flight_description_from_result
     from protocols.bus import encode_flight
 
     # Telemetry opens before the link: a bad Zenoh config or a port in use fails before anything flies.
-    sinks = FlightSinks.open(request.vehicle_id, folder, zenoh=telemetry_config(request),
-                             dashboard=request.dashboard, rrd=request.rrd)  # type: ignore[arg-type]
+    sinks = open_sinks(request, folder, progress)
     try:
         description = flight_description_from_result(result, request.vehicle_id)
         (folder / "flight.json").write_bytes(encode_flight(description))
-        sinks.publish_flight(description)
         if request.wait_dashboard_s > 0 and "zenoh" in sinks.names:
             pub = sinks.sinks[sinks.names.index("zenoh")]
             seen = pub.wait_for_subscriber(request.wait_dashboard_s)  # type: ignore[attr-defined]
             progress("dashboard subscribed" if seen else
                      f"no dashboard subscribed within {request.wait_dashboard_s:g} s; flying anyway")
+        sinks.publish_flight(description)
     except BaseException:
         sinks.close()
         raise

@@ -108,7 +108,10 @@ class TelemetryConfig:
             return zenoh.open(conf)
         except Exception as exc:
             where = ", ".join(self.listen) or "(no listen endpoint)"
+            reason = str(exc)
+            if "Address already in use" in reason:
+                reason = "the address is in use"
             raise TelemetryError(
-                f"cannot open the Zenoh session (listen {where}): {exc}; pick a free port or fix the config"
+                f"cannot open the Zenoh session (listen {where}): {reason[:200]}; pick a free port or fix the config"
             ) from None
 

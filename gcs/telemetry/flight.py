@@ -10,19 +10,18 @@ import numpy as np
 
 from gcs.control.design import Design
 from protocols.bus import FlightDescription, Vec3
+from protocols.loco_room import DEFAULT_ANCHORS_W
 
-# The emulator's Loco room (docs/firmware_sim.md: 6 anchors around a 4 x 4 x 3 m room centred on
-# the origin). gcs never imports firmware_sim; the loop passes the real anchors when it knows them.
-DEFAULT_ANCHORS_W: tuple[Vec3, ...] = (
-    (-2.0, -2.0, 0.1),
-    (2.0, -2.0, 2.9),
-    (2.0, 2.0, 0.1),
-    (-2.0, 2.0, 2.9),
-    (0.0, -2.0, 1.5),
-    (0.0, 2.0, 1.5),
-)
+# The default Loco room is shared with the emulator (protocols/loco_room.py); a mission may give its own.
 DEFAULT_ROOM_MIN_W: Vec3 = (-2.0, -2.0, 0.0)
 DEFAULT_ROOM_MAX_W: Vec3 = (2.0, 2.0, 3.0)
+
+
+def room_box(anchors_W: Sequence[Vec3], floor_z_m: float) -> tuple[Vec3, Vec3]:
+    """The room drawn in the 3D view: the anchors' horizontal extent, from the floor to the highest anchor."""
+    a = np.asarray(anchors_W, dtype=float)
+    lo, hi = a.min(axis=0), a.max(axis=0)
+    return (float(lo[0]), float(lo[1]), float(floor_z_m)), (float(hi[0]), float(hi[1]), float(max(hi[2], floor_z_m)))
 
 
 class PlanCurve(Protocol):
@@ -79,12 +78,14 @@ def flight_description(
 def flight_description_from_result(
     result: object,  # gcs.planning.PlanResult
     vehicle_id: str = "cf1",
-    anchors_W: Sequence[Vec3] = DEFAULT_ANCHORS_W,
+    anchors_W: Sequence[Vec3] | None = None,
 ) -> FlightDescription:
-    """flight_description() for a gcs.planning.PlanResult (mission, plan, design)."""
+    """flight_description() for a gcs.planning.PlanResult (mission, plan, design); the room of the mission."""
     m = result.mission
+    anchors = tuple(anchors_W) if anchors_W is not None else m.room.anchors_W
     return flight_description(
         vehicle_id=vehicle_id, mission=m.name, plan=result.plan, design=result.design,
         waypoints_W=m.waypoints_W, waypoint_times_s=m.waypoint_times_s, eps_d=m.eps_d,
-        delta_g_m_s2=m.delta_g_m_s2, rate_hz=m.rate_hz, anchors_W=anchors_W,
+        delta_g_m_s2=m.delta_g_m_s2, rate_hz=m.rate_hz, anchors_W=anchors,
+        room=room_box(anchors, m.vehicle.floor_z_m),
     )

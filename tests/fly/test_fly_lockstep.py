@@ -69,7 +69,7 @@ def test_same_seed_same_summary(paper_loco, tmp_path):
     proc = run_fly("missions/paper.yaml", again, "--seed", "3")
     assert proc.returncode == 0, proc.stderr
     a, b = summary(out), summary(again)
-    for key in ("loop", "link_stats", "timing"):  # wall-clock figures differ from run to run
+    for key in ("loop", "link_stats", "timing", "telemetry"):  # wall-clock figures differ from run to run
         a.pop(key)
         b.pop(key)
     assert a == b

@@ -7,6 +7,7 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
@@ -20,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "missions" / "paper.yaml"
 FLOOR = ROOT / "missions" / "floor-start.yaml"
 PAPER_TEXT = PAPER.read_text(encoding="utf-8")
+FLOOR_START_OLD = "start: airborne               # the paper starts in hover at the first waypoint\n  floor_z_m: -1.0"
 PAPER_DATA = yaml.safe_load(PAPER_TEXT)
 SRC = "m.yaml"
 MESSAGE = re.compile(
@@ -536,7 +538,7 @@ CASES = [
     ),
     (
         "floor-start-on-floor",
-        replace_once(P, "start: airborne               # the paper starts in hover at the first waypoint\n  floor_z_m: -1.0", "start: floor\n  floor_z_m: 0"),
+        replace_once(P, FLOOR_START_OLD, "start: floor\n  floor_z_m: 0"),
         "vehicle.start",
         "start:",
         ["on or below the floor", "z > 0"],
@@ -730,6 +732,7 @@ def test_docs_schema_table_lists_exactly_the_loader_keys() -> None:
         "flight": loader.FLIGHT_KEYS,
         "vehicle": loader.VEHICLE_KEYS,
         "link": loader.LINK_KEYS,
+        "room": loader.ROOM_KEYS,
     }
     expected = set(loader.TOP_KEYS)
     expected |= {f"{s}.{k}" for s, keys in sections.items() for k in keys if k != "gains"}
@@ -750,7 +753,7 @@ DOC_EDITS = [  # the one edit of paper.yaml behind each example in docs/mission-
     ("delta_g_over_g: 0.05", "delta_g_over_g: 0.05\n  delta_g_m_s2: 0.5"),
     ("thrust_limit_m_s2: 20.18", "thrust_limit_m_s2: 10"),
     ("eps_c_deg: 8", "eps_c_deg: 4"),
-    ("start: airborne               # the paper starts in hover at the first waypoint\n  floor_z_m: -1.0", "start: floor\n  floor_z_m: 0"),
+    (FLOOR_START_OLD, "start: floor\n  floor_z_m: 0"),
     ("schema_version: 1", "schema_version: 2"),
     ("name: paper-table-1", "name: [oops"),
 ]
@@ -768,3 +771,32 @@ def test_docs_error_examples_are_what_the_loader_says() -> None:
         load_mission("missions/papr.yaml")
     produced.append(str(info.value))
     assert examples == produced
+
+
+# -- the room (Loco anchors) --------------------------------------------------------------------
+def test_paper_room_anchors_surround_the_trajectory() -> None:
+    m = load_mission(PAPER)
+    a = np.array(m.room.anchors_W)
+    assert a.shape == (6, 3)
+    w = np.array(m.waypoints_W)
+    assert np.all(a[:, :2].min(axis=0) < w[:, :2].min(axis=0))
+    assert np.all(a[:, :2].max(axis=0) > w[:, :2].max(axis=0))
+    assert a[:, 2].min() > m.vehicle.floor_z_m
+
+
+@pytest.mark.parametrize(
+    ("anchors", "needle"),
+    [
+        ("[[0, 0, 0], [1, 0, 0], [0, 1, 0]]", "3 anchors"),
+        ("[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 2, 0]]", "in one plane"),
+        ("[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, .nan]]", "room.anchors_m[3]"),
+    ],
+)
+def test_bad_rooms_are_refused(anchors: str, needle: str) -> None:
+    paper = PAPER.read_text()
+    start, end = paper.index("\nroom:"), paper.index("\nlink:")
+    text = paper[:start] + f"\nroom:\n  anchors_m: {anchors}" + paper[end:]
+    with pytest.raises(MissionError) as exc:
+        parse_mission(text, "m.yaml")
+    assert needle in str(exc.value)
+    assert "room.anchors_m" in str(exc.value)
