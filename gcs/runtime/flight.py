@@ -30,6 +30,7 @@ EXIT_COMPLETED = 0
 EXIT_FAILSAFE = 4
 EXIT_INTERRUPTED = 130
 FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe")
+REBOOT_CONFIRM_TICKS = 10  # ticks after a STANDBY HEARTBEAT before it counts as a reboot (a restart shows first)
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 3, 4, 5, 6
 
 
@@ -113,6 +114,7 @@ class FlightRunner:
         self._hb_seen = 0  # vehicle HEARTBEATs already judged
         self._hb_active = False  # an ACTIVE HEARTBEAT was seen while flying
         self._warned_level_out = False
+        self._standby_ticks = 0  # ticks since a STANDBY HEARTBEAT in flight
         self.measured_stream_hz: dict[str, float] = {}  # preflight: telemetry stream rates [Hz]
         self._window0 = (0, 0)  # (frames_in, frames_lost) when the unlock window began
 
@@ -415,6 +417,11 @@ class FlightRunner:
         if tel.restart is not None:
             self.vehicle_problem = f"vehicle restarted ({tel.restart})"
             return True
+        if self._standby_ticks:  # a STANDBY HEARTBEAT: a reboot, unless telemetry shows a new process first
+            self._standby_ticks += 1
+            if self._standby_ticks > REBOOT_CONFIRM_TICKS:
+                self.vehicle_problem = "vehicle rebooted in flight (HEARTBEAT STANDBY while commanding thrust)"
+                return True
         if self._phase not in FLYING_PHASES or tel.heartbeats == self._hb_seen:
             return False
         self._hb_seen = tel.heartbeats
@@ -423,8 +430,8 @@ class FlightRunner:
             self._hb_active = True
         elif status == MAV_STATE_EMERGENCY:
             self.vehicle_problem = "vehicle locked by its watchdog (HEARTBEAT EMERGENCY: motors off until reboot)"
-        elif status == MAV_STATE_STANDBY and self._hb_active:
-            self.vehicle_problem = "vehicle rebooted in flight (HEARTBEAT STANDBY while commanding thrust)"
+        elif status == MAV_STATE_STANDBY and self._hb_active and not self._standby_ticks:
+            self._standby_ticks = 1
         elif status == MAV_STATE_CRITICAL and not self._warned_level_out:
             self._warned_level_out = True
             self.event(t, "warning", "the vehicle levels out (its setpoint watchdog): setpoints are not arriving")

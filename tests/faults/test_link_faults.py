@@ -1,0 +1,230 @@
+"""Faults between the ground station and a real emulator in real time, through the impairment proxy.
+
+Real time (not lockstep): in lockstep a lost setpoint means no reply, and 0.5 s without a reply is a
+telemetry loss by design, so a lossy link can only be flown on the wall clock (docs/faults.md).
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.link.impair import Impairment, ImpairmentProxy
+from gcs.link.tlog import read_tlog
+from protocols.mavlink_dialect import mavlink
+from protocols.signing import SigningState, new_secure_codec
+from tests.faults.fault_helpers import make_key, start_emulator, start_fly, stop_emulator, summary, wait_for_phase
+
+SHORT = "tests/faults/short-hop.yaml"
+
+
+def realtime_emulator(key: Path, truth: Path, *extra: str, port: int = 0):
+    return start_emulator("--mode", "realtime", "--start", "airborne", "--start-position", "0,0,0", "--floor-z", "-1",
+                          "--seed", "1", "--key-file", str(key), "--truth-log", str(truth), *extra, port=port)
+
+
+def record_is_complete(out: Path) -> dict:
+    """summary.json final (not 'in flight'), events.jsonl ends with 'done', every frame of the summary
+    counts is in flight.tlog."""
+    s = summary(out)
+    assert not s["exit_reason"].startswith("in flight")
+    events = (out / "events.jsonl").read_text().splitlines()
+    assert '"done"' in events[-1]
+    n = len(read_tlog(out / "flight.tlog"))
+    assert n == s["link_stats"]["frames_in"] + s["link_stats"]["frames_out"]
+    return s
+
+
+def test_paper_mission_completes_under_10_percent_loss_and_20_ms_jitter(tmp_path, capsys):
+    key = make_key(tmp_path)
+    emu, port = realtime_emulator(key, tmp_path / "truth.csv")
+    imp = Impairment(loss=0.10, jitter_ms=20.0)
+    out = tmp_path / "f"
+    try:
+        with ImpairmentProxy(("127.0.0.1", port), imp, imp, seed=7) as proxy:
+            fly = start_fly("missions/paper.yaml", out, "--link", f"udp://127.0.0.1:{proxy.port}", "--key", str(key))
+            stdout, stderr = fly.communicate(timeout=120)
+            counts = proxy.snapshot()
+    finally:
+        stats = stop_emulator(emu)
+    assert fly.returncode == 0, (stdout[-3000:], stderr)
+    s = record_is_complete(out)
+    assert s["exit_reason"] == "completed"
+    g = s["guarantees"]
+    assert g["within_eps_c"]
+    assert g["within_thrust_limit"]
+    assert g["within_U"]
+    assert s["iae_ticks"] == 2000
+    assert s["iae"] <= 3.84  # the paper's experimental IAE (Loco); without impairment about 2.4 (docs/faults.md)
+    for d in ("up", "down"):
+        frac = counts[d]["lost"] / counts[d]["received"]
+        assert 0.08 <= frac <= 0.12, (d, counts[d])
+    # what was lost is only what the link dropped: every frame that arrived was accepted (signed, in order)
+    sig = s["link_stats"]["signing"]
+    assert sig["refused"] == 0
+    assert sig["goodsig"] == s["link_stats"]["frames_in"]
+    assert 0 <= counts["down"]["delivered"] - s["link_stats"]["frames_in"] <= 300  # the last ones came after the end
+    assert stats["signing"]["goodsig"] == counts["up"]["delivered"]
+    with capsys.disabled():
+        print(f"\n[faults] 10 % loss + 20 ms jitter: IAE {s['iae']:.4f} m s (estimate); "
+              f"lost up {counts['up']['lost']}/{counts['up']['received']}, "
+              f"down {counts['down']['lost']}/{counts['down']['received']}")
+
+
+def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_through(tmp_path):
+    key = make_key(tmp_path)
+    emu, port = realtime_emulator(key, tmp_path / "truth.csv")
+    imp = Impairment(duplicate=0.05, reorder=0.05, reorder_ms=15.0, corrupt=0.02, delay_ms=2.0)
+    out = tmp_path / "f"
+    try:
+        with ImpairmentProxy(("127.0.0.1", port), imp, imp, seed=3) as proxy:
+            fly = start_fly(SHORT, out, "--link", f"udp://127.0.0.1:{proxy.port}", "--key", str(key))
+            stdout, stderr = fly.communicate(timeout=120)
+            counts = proxy.snapshot()
+    finally:
+        stats = stop_emulator(emu)
+    assert fly.returncode == 0, (stdout[-3000:], stderr)
+    s = record_is_complete(out)
+    assert s["exit_reason"] == "completed"
+    assert s["guarantees"]["within_eps_c"]
+    assert s["guarantees"]["within_thrust_limit"]
+    down, sig = counts["down"], s["link_stats"]["signing"]
+    assert down["duplicated"] > 50
+    assert down["reordered"] > 50
+    assert down["corrupted"] > 20
+    # a duplicate repeats a signing timestamp: refused as a replay (exact accounting: test_impair.py)
+    assert sig["replayed"] >= down["duplicated"]
+    # a flipped byte breaks the CRC (malformed) or the signature: every corrupted frame is caught
+    assert s["link_stats"]["bad_frames"] + sig["badsig"] >= down["corrupted"] - 2  # 2: sent after the GCS closed
+    assert stats["rx_bad"] + stats["signing"]["badsig"] >= counts["up"]["corrupted"] - 2  # 2: a flipped id is "ignored"
+    assert stats["signing"]["replayed"] >= counts["up"]["duplicated"]
+
+
+@pytest.mark.parametrize("outage_s", [1.5, 2.0, 2.5])
+def test_a_link_outage_engages_the_failsafe_and_ends_on_the_floor(tmp_path, outage_s):
+    """0.5 s: the ground station's failsafe; the vehicle levels out (its watchdog). Below 2 s the link comes
+    back first and the ground station lands under control; from 2 s the vehicle's watchdog locks it (as a
+    Crazyflie does) and the ground station says so. 2.0 s is the race between the two: either ending."""
+    key = make_key(tmp_path)
+    truth = tmp_path / "truth.csv"
+    emu, port = realtime_emulator(key, truth)
+    out = tmp_path / "f"
+    try:
+        with ImpairmentProxy(("127.0.0.1", port)) as proxy:
+            fly = start_fly(SHORT, out, "--link", f"udp://127.0.0.1:{proxy.port}", "--key", str(key))
+            wait_for_phase(out, "track")
+            time.sleep(2.0)
+            proxy.start_outage(outage_s)
+            stdout, stderr = fly.communicate(timeout=120)
+    finally:
+        stop_emulator(emu)
+    assert fly.returncode == 4, (stdout[-3000:], stderr)
+    s = record_is_complete(out)
+    landed = s["exit_reason"].startswith("failsafe: telemetry lost for about")
+    locked = s["exit_reason"].startswith("failsafe: vehicle locked by its watchdog")
+    if outage_s < 2.0:
+        assert landed, s["exit_reason"]
+    elif outage_s > 2.0:
+        assert locked, s["exit_reason"]
+    else:
+        assert landed or locked, s["exit_reason"]
+    assert "failsafe" in stdout
+    t = np.loadtxt(truth, delimiter=",", skiprows=1)
+    assert t[-1, 3] <= -1.0 + 0.01  # on the floor (z = -1)
+    fastest_down = -t[:, 6].min()
+    if landed:  # a quintic descent (peak about 1.9 h / T), not a fall (free fall from 1 m: 4.4 m/s)
+        assert "landed under control" in s["exit_reason"]
+        assert fastest_down < 1.6
+    else:  # locked in the air by the vehicle's own watchdog: it dropped, as a Crazyflie does
+        assert fastest_down > 2.0
+
+
+def test_emulator_restart_mid_flight_is_detected_and_ends_with_motors_off(tmp_path):
+    """A new emulator process on the same port (same key): its time_boot_ms starts again from 0; the ground
+    station aborts with 'vehicle restarted', stops the motors, and the record is complete."""
+    key = make_key(tmp_path)
+    emu, port = realtime_emulator(key, tmp_path / "truth.csv")
+    out = tmp_path / "f"
+    emu2 = None
+    try:
+        fly = start_fly(SHORT, out, "--link", f"udp://127.0.0.1:{port}", "--key", str(key))
+        wait_for_phase(out, "track")
+        time.sleep(1.5)
+        emu.kill()  # a crash: no clean exit
+        emu.wait()
+        emu2, _ = realtime_emulator(key, tmp_path / "truth2.csv", port=port)
+        stdout, stderr = fly.communicate(timeout=120)
+    finally:
+        stop_emulator(emu)
+        stats2 = stop_emulator(emu2) if emu2 is not None else None
+    assert fly.returncode == 4, (stdout[-3000:], stderr)
+    s = record_is_complete(out)
+    assert s["exit_reason"].startswith("failsafe: vehicle restarted (")
+    assert "time_boot_ms went back" in s["exit_reason"]
+    assert stats2 is not None
+    assert stats2["signing"]["refused"] == 0  # the restarted vehicle accepted the signed stream (timestamps persisted)
+    assert stats2["signing"]["goodsig"] > 0
+
+
+def test_a_reboot_command_in_flight_is_detected_and_ends_with_motors_off(tmp_path):
+    """A third party holding the key reboots the vehicle: the thrust lock engages (motors off, it falls, as
+    a real one would); its HEARTBEAT says STANDBY while we command thrust -> 'vehicle rebooted in flight'."""
+    key = make_key(tmp_path)
+    truth = tmp_path / "truth.csv"
+    emu, port = realtime_emulator(key, truth)
+    out = tmp_path / "f"
+    try:
+        fly = start_fly(SHORT, out, "--link", f"udp://127.0.0.1:{port}", "--key", str(key))
+        wait_for_phase(out, "track")
+        time.sleep(1.0)
+        import socket
+
+        third = SigningState.from_key_file(key, 254, 190)
+        codec = new_secure_codec(254, 190)
+        third.attach(codec)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.sendto(bytes(codec.command_long_encode(1, 1, mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0, 1, 0, 0, 0,
+                                                    0, 0, 0).pack(codec)), ("127.0.0.1", port))
+        sock.close()
+        stdout, stderr = fly.communicate(timeout=120)
+        time.sleep(1.5)  # the vehicle keeps falling after the ground station is done
+    finally:
+        stop_emulator(emu)
+    assert fly.returncode == 4, (stdout[-3000:], stderr)
+    s = record_is_complete(out)
+    assert s["exit_reason"] == "failsafe: vehicle rebooted in flight (HEARTBEAT STANDBY while commanding thrust)"
+    t = np.loadtxt(truth, delimiter=",", skiprows=1)
+    assert t[-1, 3] <= -1.0 + 0.01  # on the floor: the reboot itself stopped the motors (it dropped)
+    assert -t[:, 6].min() > 2.0
+
+
+def test_killed_ground_station_leaves_a_complete_record_and_no_emulator(tmp_path):
+    """SIGKILL of `gcs fly` (sitl, lockstep): the tlog up to the kill, the last once-a-second summary and
+    events; the emulator child stops with it (PR_SET_PDEATHSIG). The vehicle side (watchdog level-out then
+    lock) is tests/fly/test_fly_faults.py::test_killed_ground_station_lets_the_watchdog_level_out_then_lock."""
+    out = tmp_path / "f"
+    fly = start_fly("missions/paper.yaml", out, "--perfect-sensing")
+    wait_for_phase(out, "track")
+    time.sleep(0.3)
+    fly.send_signal(signal.SIGKILL)
+    fly.wait()
+    s = summary(out)
+    assert s["exit_reason"].startswith("in flight (record written at flight time")
+    assert s["ticks"] > 50
+    events = (out / "events.jsonl").read_text()
+    assert '"track"' in events
+    records = read_tlog(out / "flight.tlog")
+    assert len(records) >= s["link_stats"]["frames_in"] + s["link_stats"]["frames_out"]
+    import subprocess
+
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        left = subprocess.run(["pgrep", "-f", f"truth-log {out}"], capture_output=True, text=True, check=False)
+        if not left.stdout.strip():
+            break
+        time.sleep(0.1)
+    assert left.stdout.strip() == ""
