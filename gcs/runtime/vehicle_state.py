@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,6 +29,10 @@ class StreamStat:
         return (self.count - 1) / span if self.count > 1 and span > 0 else 0.0
 
 
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
 RESTART_JUMP_MS = 500  # a time_boot_ms this far behind the last one is a restart, not reordering
 
 
@@ -43,6 +48,7 @@ class TelemetryState:
     position_rx_s: float = float("-inf")  # ground-station clock when the last position arrived
     system_status: int | None = None
     heartbeats: int = 0  # vehicle HEARTBEATs folded in
+    invalid_samples: int = 0  # ATTITUDE / LOCAL_POSITION_NED with a non-finite field: ignored
     stale_samples: int = 0  # ATTITUDE / LOCAL_POSITION_NED older than the last one (reordered, duplicated): ignored
     restart: str | None = None  # set once time_boot_ms jumps back by more than RESTART_JUMP_MS: the vehicle restarted
     streams: dict[str, StreamStat] = field(default_factory=dict)
@@ -51,6 +57,13 @@ class TelemetryState:
         """Fold one message in; True if it was a new LOCAL_POSITION_NED (the tick's state sample)."""
         kind = msg.get_type()
         self.streams.setdefault(kind, StreamStat()).seen(rx_s)
+        if kind == "ATTITUDE" and not _finite(msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed,
+                                              msg.yawspeed):
+            self.invalid_samples += 1  # a NaN or infinite value never reaches the tracker (or the wire)
+            return False
+        if kind == "LOCAL_POSITION_NED" and not _finite(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz):
+            self.invalid_samples += 1
+            return False
         if kind in ("ATTITUDE", "LOCAL_POSITION_NED") and not self._fresh(kind, int(msg.time_boot_ms)):
             return False
         if kind == "ATTITUDE":

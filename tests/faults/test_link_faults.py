@@ -135,8 +135,9 @@ def test_a_link_outage_engages_the_failsafe_and_ends_on_the_floor(tmp_path, outa
     assert "failsafe" in stdout
     t = np.loadtxt(truth, delimiter=",", skiprows=1)
     assert t[-1, 3] <= -1.0 + 0.01  # on the floor (z = -1)
-    fastest_down = -t[:, 6].min()
-    if landed:  # a quintic descent (peak about 1.9 h / T), not a fall (free fall from 1 m: 4.4 m/s)
+    high = t[:, 3] > -1.0 + 0.3  # more than 30 cm above the floor (the last touch may drop a few cm at motors off)
+    fastest_down = -t[high, 6].min()
+    if landed:  # a quintic descent (peak about 1.9 h / T), not a fall (free fall from 1 m: 3.8 m/s at 30 cm)
         assert "landed under control" in s["exit_reason"]
         assert fastest_down < 1.6
     else:  # locked in the air by the vehicle's own watchdog: it dropped, as a Crazyflie does
