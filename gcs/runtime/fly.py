@@ -185,6 +185,9 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     from gcs.link.url import parse_link_url
 
     wall_start = time.monotonic()
+    if not (math.isfinite(request.connect_timeout_s) and 0 < request.connect_timeout_s <= 3600):
+        raise LinkError(f"--connect-timeout {request.connect_timeout_s!r} must be a number of seconds in (0, 3600], "
+                        "e.g. 10")
     mission = load_mission(request.mission_path)
     url = request.link_url or mission.link.url
     spec = parse_link_url(url)
