@@ -1,7 +1,7 @@
 """``firmware-sim``: run one emulated Crazyflie as a MAVLink vehicle on loopback UDP.
 
 After binding it prints exactly one line ``READY udp 127.0.0.1:<port>`` to stdout (with ``--serial``:
-``READY serial <device>``). SIGTERM / SIGINT
+``READY serial <device>``; with ``--crtp-udp``: ``READY crtp-udp 127.0.0.1:<port>``). SIGTERM / SIGINT
 exit cleanly with code 0; SIGUSR1 toggles "mute telemetry" (nothing is sent while muted).
 User errors print one line ``error: ...`` to stderr and exit with code 2.
 """
@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from firmware_sim.clock import WallClock
+from firmware_sim.crtp_endpoint import CrtpEndpoint
 from firmware_sim.link import LinkError, SerialLink, UdpLink, parse_link_url
 from firmware_sim.mavlink_endpoint import Endpoint, StreamRates
 from firmware_sim.params import CommanderParams, LocoParams, SimConfig
@@ -48,6 +49,7 @@ class RunOptions:
     serial: str | None = None  # a serial device path, or "pty" (create a pseudo-terminal)
     baud: int = 57600
     serial_queue_bytes: int = 1024
+    crtp_udp: str | None = None  # HOST:PORT: speak CRTP over UDP (cflib's udp:// driver) instead of MAVLink
     key_file: str | None = None  # MAVLink 2 signing key (mode 0600)
 
 
@@ -84,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--connect", default=None, help="udpout:HOST:PORT: send first to a ground station listening there")
     p.add_argument("--port", type=int, default=None, help="shorthand: listen on 127.0.0.1:PORT (0 = free port)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random generator (default 0)")
-    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
+                   help="default lockstep (MAVLink); --crtp-udp runs in real time")
     p.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (realtime mode only)")
     p.add_argument("--step-ms", type=int, default=10, help="simulated ms per SET_ATTITUDE_TARGET in lockstep")
     p.add_argument("--sensing", choices=("loco", "perfect"), default="loco")
@@ -110,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(its path is in the READY line) instead of UDP")
     p.add_argument("--baud", type=int, default=57600, help="--serial baud rate; writes and reads are throttled to "
                                                             "baud/10 bytes/s (default 57600)")
+    p.add_argument("--crtp-udp", default=None, metavar="HOST:PORT",
+                   help="speak CRTP (a real Crazyflie's radio protocol) over UDP for cflib's udp:// driver, e.g. "
+                        "127.0.0.1:19850 (port 0 = free port), instead of MAVLink; real time (docs/radio.md)")
     p.add_argument("--serial-queue-bytes", type=int, default=1024,
                    help="--serial output queue; frames that do not fit are dropped (default 1024)")
     return p
@@ -136,12 +142,23 @@ def parse_args(argv: list[str] | None) -> RunOptions:
         raise UsageError(str(e)) from None
     if not (a.speed > 0 and a.speed < 1e6):
         raise UsageError(f"--speed {a.speed!r} must be a positive factor, e.g. 1 or 5")
-    if a.mode == "lockstep" and a.speed != 1.0:
+    if (a.mode or ("realtime" if a.crtp_udp is not None else "lockstep")) == "lockstep" and a.speed != 1.0:
         raise UsageError("--speed applies to --mode realtime only; lockstep runs as fast as setpoints arrive")
     if not 1 <= a.step_ms <= 1000:
         raise UsageError(f"--step-ms {a.step_ms} must be 1..1000 (default 10)")
     if a.serial is not None and (a.listen is not None or a.connect is not None or a.port is not None):
         raise UsageError("--serial replaces --listen / --connect / --port; give only one link")
+    if a.crtp_udp is not None:
+        if a.serial is not None or a.listen is not None or a.connect is not None or a.port is not None:
+            raise UsageError("--crtp-udp replaces --listen / --connect / --port / --serial; give only one link")
+        if a.mode == "lockstep":
+            raise UsageError("--crtp-udp runs in real time (cflib uses the wall clock); drop --mode lockstep")
+        try:
+            parse_link_url(f"udpin:{a.crtp_udp}")
+        except LinkError as e:
+            raise UsageError(f"--crtp-udp {a.crtp_udp!r} must be HOST:PORT on loopback ({e})") from None
+        a.mode = "realtime"
+    a.mode = a.mode or "lockstep"
     if not 50 <= a.baud <= 20_000_000:
         raise UsageError(f"--baud {a.baud} must be 50..20000000")
     if a.serial_queue_bytes < 280:
@@ -162,7 +179,7 @@ def parse_args(argv: list[str] | None) -> RunOptions:
         raise UsageError(f"{e}; fix --start / --start-position / --floor-z") from None
     rates = StreamRates(a.attitude_hz, a.attitude_quaternion_hz, a.position_hz, a.sys_status_hz, 1.0)
     opts = RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log,
-                      a.serial, a.baud, a.serial_queue_bytes)
+                      a.serial, a.baud, a.serial_queue_bytes, a.crtp_udp)
     return dataclasses.replace(opts, key_file=a.key_file)
 
 
@@ -172,6 +189,8 @@ def run(opts: RunOptions) -> int:
         signing = SigningState.from_key_file(opts.key_file, 1, 1) if opts.key_file else None
     except KeyFileError as e:
         raise UsageError(f"--key-file: {e}") from None
+    if opts.crtp_udp is not None:
+        return run_crtp(opts)
     link: UdpLink | SerialLink
     if opts.serial is not None:
         link = SerialLink(opts.serial, opts.baud, opts.serial_queue_bytes)
@@ -215,6 +234,38 @@ def run(opts: RunOptions) -> int:
                      "setpoints": c.setpoints, "sig_refused": c.rx_sig_refused, "signing": signing.report()}
             sys.stdout.write("STATS " + json.dumps(stats) + "\n")
             sys.stdout.flush()
+    return 0
+
+
+def run_crtp(opts: RunOptions) -> int:
+    """The vehicle behind a CRTP-over-UDP endpoint (real time) until a signal."""
+    link = UdpLink(parse_link_url(f"udpin:{opts.crtp_udp}"))
+    try:
+        truth = TruthLog(opts.truth_log) if opts.truth_log else None
+    except OSError as e:
+        link.close()
+        raise UsageError(f"cannot write --truth-log {opts.truth_log!r}: {e.strerror}") from None
+    vehicle = Vehicle(opts.config, np.random.default_rng(opts.seed))
+    ep = CrtpEndpoint(vehicle, link, WallClock(opts.speed), truth)
+
+    def _stop(_signum: int, _frame: object) -> None:
+        ep.stop = True
+
+    def _mute(_signum: int, _frame: object) -> None:
+        ep.muted = not ep.muted
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGUSR1, _mute)
+    host, port = link.local_address
+    sys.stdout.write(f"READY crtp-udp {host}:{port}\n")
+    sys.stdout.flush()
+    try:
+        ep.run()
+    finally:
+        if truth is not None:
+            truth.close()
+        link.close()
     return 0
 
 

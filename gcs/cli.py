@@ -87,6 +87,30 @@ def cmd_impair(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bridge_crazyradio(args: argparse.Namespace) -> int:
+    """`gcs bridge crazyradio --uri URI`: a MAVLink vehicle on loopback for a Crazyflie over cflib."""
+    from gcs.bridge.crazyradio import BridgeOptions, bridge_main
+
+    options = BridgeOptions(uri=args.uri, listen=args.listen, log_period_ms=args.log_period_ms,
+                            link_timeout_s=args.link_timeout, connect_timeout_s=args.connect_timeout,
+                            cache_dir=args.cache_dir)
+    return bridge_main(options, progress=lambda line: print(line, flush=True))
+
+
+def _add_bridge_commands(sub: argparse._SubParsersAction) -> None:
+    b = sub.add_parser("bridge", help="present a non-MAVLink vehicle as a MAVLink vehicle on loopback (docs/radio.md)")
+    kinds = b.add_subparsers(dest="kind", required=True)
+    c = kinds.add_parser("crazyradio", help="a Crazyflie over cflib (Crazyradio, or the emulator's CRTP endpoint)")
+    c.add_argument("--uri", required=True, help="cflib URI, e.g. radio://0/80/2M/E7E7E7E7E7 or udp://127.0.0.1:19850")
+    c.add_argument("--listen", default="udpin://127.0.0.1:14570",
+                   help="where the ground station connects (gcs fly --link udp://127.0.0.1:14570); port 0 = free")
+    c.add_argument("--log-period-ms", type=int, default=10, help="log block period, multiple of 10 ms (default 10)")
+    c.add_argument("--link-timeout", type=float, default=0.5, help="s without log data before the link is lost")
+    c.add_argument("--connect-timeout", type=float, default=10.0, help="s for cflib to connect (default 10)")
+    c.add_argument("--cache-dir", default=None, help="cflib's TOC cache folder (faster reconnects)")
+    c.set_defaults(func=cmd_bridge_crazyradio)
+
+
 def cmd_dashboard(args: argparse.Namespace) -> int:
     """`gcs dashboard`: subscribe to the Zenoh bus and show any running flight in Rerun."""
     from gcs.dashboard.commands import dashboard_main
@@ -195,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s (default: Ctrl-C)")
     i.set_defaults(func=cmd_impair)
     _add_dashboard_commands(sub)
+    _add_bridge_commands(sub)
     return parser
 
 

@@ -44,7 +44,8 @@ def stop(proc: subprocess.Popen) -> int:
 
 
 def fly(mission: Path, out: Path, link: str, timeout: float = 90.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(out), "--link", link],
+    return subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(out), "--link", link,
+                           "--telemetry", "off"],  # no Zenoh port: tests run side by side
                           cwd=ROOT, capture_output=True, text=True, timeout=timeout, check=False)
 
 

@@ -1,0 +1,340 @@
+"""`gcs bridge crazyradio`: a MAVLink vehicle on loopback in front of a Crazyflie that speaks CRTP.
+
+    gcs bridge crazyradio --uri radio://0/80/2M/E7E7E7E7E7 [--listen udpin://127.0.0.1:14570]
+    gcs fly missions/paper.yaml --link udp://127.0.0.1:14570
+
+Towards the ground station (MAVLink 2, common dialect, system 1 component 1, on ``--listen``; the last
+sender is the peer): HEARTBEAT at 1 Hz, SYS_STATUS at 2 Hz (battery from pm.vbat), LOCAL_POSITION_NED
+for every state log packet, ATTITUDE for every attitude log packet, TIMESYNC answers, STATUSTEXT when
+the radio link is lost or back. Towards the Crazyflie (cflib, any URI cflib opens: ``radio://`` for a
+Crazyradio, ``udp://`` for the emulator's CRTP endpoint): SET_ATTITUDE_TARGET -> the commander's RPYT
+setpoint through ``protocols.crtp.cflib_setpoint_args`` (cflib's pitch sign and the firmware's yaw-rate
+inversion, docs/frames.md); two log blocks at ``log_period_ms``: stateEstimate.x/y/z/vx/vy/vz and
+stabilizer.roll/pitch/yaw + pm.vbat. Each setpoint is forwarded once, when it arrives: the bridge never
+repeats a setpoint, so the Crazyflie's own watchdog sees a silent ground station.
+
+Link loss: no log packet for ``link_timeout_s`` (or cflib reporting the link lost) -> HEARTBEAT
+system_status CRITICAL (the firmware's watchdog levels out without setpoints) and a STATUSTEXT; lost for
+more than ``LOCK_AFTER_S`` while thrust was commanded -> EMERGENCY (the firmware has locked by then).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from gcs.errors import GcsError, LinkError
+from gcs.link.transports import UdpIn
+from gcs.link.url import parse_link_url
+from protocols import crtp
+from protocols.frames import paper_euler_to_mavlink
+from protocols.mavlink_dialect import mavlink, new_codec, reset_parser
+from protocols.setpoint import decode_attitude_target
+from protocols.vehicle_telemetry import local_position_ned_fields
+
+DEFAULT_LISTEN = "udpin://127.0.0.1:14570"
+LOCK_AFTER_S = 2.0  # s: the firmware's watchdog locks after this long without setpoints while flying
+_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+
+
+@dataclass(frozen=True)
+class BridgeOptions:
+    """What `gcs bridge crazyradio` needs."""
+
+    uri: str  # cflib URI: radio://0/80/2M/E7E7E7E7E7, or udp://127.0.0.1:PORT (the emulator's CRTP endpoint)
+    listen: str = DEFAULT_LISTEN  # udpin://HOST:PORT (or pymavlink's udpin:HOST:PORT); port 0 = a free port
+    log_period_ms: int = 10  # log blocks every 10 ms (100 Hz; the radio carries about 500 packets/s)
+    link_timeout_s: float = 0.5  # s without a log packet -> link lost
+    connect_timeout_s: float = 10.0  # s for cflib to connect (TOCs downloaded)
+    cache_dir: str | None = None  # cflib's TOC cache (read/write); None = no cache
+    sysid: int = 1
+    compid: int = 1
+
+    def __post_init__(self) -> None:
+        if not 10 <= self.log_period_ms <= 2540 or self.log_period_ms % 10:
+            raise LinkError(f"log period {self.log_period_ms} ms must be a multiple of 10 in 10..2540 (CRTP units)")
+        if not self.link_timeout_s > 0:
+            raise LinkError(f"link timeout {self.link_timeout_s!r} s must be > 0")
+
+
+@dataclass
+class BridgeStats:
+    """Counters of one bridge run (printed as JSON at exit)."""
+
+    mavlink_in: int = 0
+    mavlink_bad: int = 0
+    setpoints_forwarded: int = 0
+    setpoints_rejected: int = 0
+    state_packets: int = 0
+    attitude_packets: int = 0
+    link_losses: int = 0
+    link_restored: int = 0
+    timesync_answers: int = 0
+    log_errors: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+def listen_spec(text: str) -> tuple[str, int]:
+    """(host, port) of ``udpin://HOST:PORT`` (``udpin:HOST:PORT`` too: for a listener it is unambiguous)."""
+    url = text
+    if url.startswith("udpin:") and not url.startswith("udpin://"):
+        url = "udpin://" + url[len("udpin:"):]
+    spec = parse_link_url(url)
+    if spec.scheme != "udpin" or spec.host is None or spec.port is None:
+        raise LinkError(f"--listen {text!r} must be udpin://HOST:PORT (the ground station connects to it)")
+    if not spec.is_loopback:
+        raise LinkError(f"--listen {text!r}: the bridge listens on loopback only (use 127.0.0.1)")
+    return spec.host, spec.port
+
+
+class CrazyradioBridge:
+    """One MAVLink-side socket, one cflib Crazyflie. ``run()`` serves until ``stop`` is set."""
+
+    def __init__(self, options: BridgeOptions, crazyflie_factory: Callable[[], Any] | None = None,
+                 wall: Callable[[], float] = time.monotonic) -> None:
+        self.opt = options
+        self.wall = wall
+        host, port = listen_spec(options.listen)
+        self.transport = UdpIn(host, port)
+        self.stats = BridgeStats()
+        self.stop = False
+        self._tx_lock = threading.Lock()  # log callbacks (cflib's thread) and the main loop both send
+        self.tx = new_codec(options.sysid, options.compid, _Sink(self))
+        self.rx = new_codec(options.sysid, options.compid)
+        self._factory = crazyflie_factory
+        self.cf: Any = None
+        self._last_log_s = -math.inf
+        self._lost = False
+        self._lost_since = 0.0
+        self._cflib_lost: str | None = None
+        self._time_ms = 0  # vehicle time (log timestamps, 24 bits unwrapped)
+        self._last_ts24: int | None = None
+        self._vbat_v = float("nan")
+        self._thrust16 = 0  # last thrust forwarded
+        self._next_hb = 0.0
+        self._next_status = 0.0
+
+    # ---- MAVLink out ------------------------------------------------------------------------------
+    def _write(self, buf: bytes) -> None:
+        self.transport.send(bytes(buf))
+
+    def _heartbeat(self) -> None:
+        if self._lost:
+            flying_lost = self._thrust16 > 0 and self.wall() - self._lost_since > LOCK_AFTER_S
+            status = mavlink.MAV_STATE_EMERGENCY if flying_lost else mavlink.MAV_STATE_CRITICAL
+        else:
+            status = mavlink.MAV_STATE_ACTIVE if self._thrust16 > 0 else mavlink.MAV_STATE_STANDBY
+        base = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+                | mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        with self._tx_lock:
+            self.tx.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, base, 0, status)
+
+    def _sys_status(self) -> None:
+        mv = round(self._vbat_v * 1000) if math.isfinite(self._vbat_v) else 65535
+        drop = 10000 if self._lost else 0  # drop_rate_comm in 0.01 %
+        with self._tx_lock:
+            self.tx.sys_status_send(_SENSORS, _SENSORS, _SENSORS, 0, mv, -1, -1, drop,
+                                    min(self.stats.mavlink_bad, 65535), 0, min(self.stats.setpoints_rejected, 65535),
+                                    0, 0)
+
+    def _statustext(self, severity: int, text: str) -> None:
+        with self._tx_lock:
+            self.tx.statustext_send(severity, text.encode("ascii", "replace")[:50])
+
+    # ---- CRTP in (cflib's thread) -----------------------------------------------------------------
+    def _stamp(self, ts24: int) -> int:
+        if self._last_ts24 is not None:
+            self._time_ms += (ts24 - self._last_ts24) & 0xFFFFFF
+        else:
+            self._time_ms = ts24
+        self._last_ts24 = ts24
+        return self._time_ms
+
+    def _on_state(self, ts24: int, data: dict[str, float], _conf: object = None) -> None:
+        self._last_log_s = self.wall()
+        self.stats.state_packets += 1
+        p_W = (data["stateEstimate.x"], data["stateEstimate.y"], data["stateEstimate.z"])
+        v_W = (data["stateEstimate.vx"], data["stateEstimate.vy"], data["stateEstimate.vz"])
+        t_ms = self._stamp(ts24)
+        with self._tx_lock:
+            self.tx.local_position_ned_send(t_ms, *local_position_ned_fields(p_W, v_W))
+
+    def _on_attitude(self, ts24: int, data: dict[str, float], _conf: object = None) -> None:
+        self._last_log_s = self.wall()
+        self.stats.attitude_packets += 1
+        self._vbat_v = data["pm.vbat"]
+        phi, theta, psi = crtp.paper_euler_from_log(data["stabilizer.roll"], data["stabilizer.pitch"],
+                                                    data["stabilizer.yaw"])
+        roll, pitch, yaw = paper_euler_to_mavlink(phi, theta, psi)
+        t_ms = self._stamp(ts24)
+        with self._tx_lock:
+            self.tx.attitude_send(t_ms, roll, pitch, yaw, 0.0, 0.0, 0.0)  # body rates are not logged
+
+    def _on_log_error(self, conf: object, msg: str) -> None:
+        self.stats.log_errors.append(f"{getattr(conf, 'name', '?')}: {msg}")
+
+    def _on_connection_lost(self, _uri: str, msg: str) -> None:
+        self._cflib_lost = msg.splitlines()[0] if msg else "link error"
+
+    # ---- MAVLink in -------------------------------------------------------------------------------
+    def _handle(self, data: bytes) -> None:
+        reset_parser(self.rx)
+        try:
+            msgs = self.rx.parse_buffer(data) or []
+        except Exception:  # pymavlink can raise on malformed frames
+            self.stats.mavlink_bad += 1
+            return
+        for msg in msgs:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.stats.mavlink_bad += 1
+                continue
+            self.stats.mavlink_in += 1
+            if getattr(msg, "target_system", 0) not in (0, self.opt.sysid):
+                continue
+            if kind == "SET_ATTITUDE_TARGET":
+                self._forward(msg)
+            elif kind == "TIMESYNC" and msg.tc1 == 0:
+                with self._tx_lock:
+                    self.tx.timesync_send(self._time_ms * 1_000_000, msg.ts1)
+                self.stats.timesync_answers += 1
+            elif kind == "COMMAND_LONG":
+                with self._tx_lock:
+                    self.tx.command_ack_send(msg.command, mavlink.MAV_RESULT_UNSUPPORTED, 0, 0,
+                                             msg.get_srcSystem(), msg.get_srcComponent())
+
+    def _forward(self, msg: Any) -> None:
+        try:
+            sp = decode_attitude_target(tuple(msg.q), msg.body_yaw_rate, msg.thrust)
+        except ValueError:
+            self.stats.setpoints_rejected += 1
+            return
+        if self.cf is None or self.cf.link is None:
+            return
+        roll, pitch, yaw_rate, thrust = crtp.cflib_setpoint_args(sp)
+        self.cf.commander.send_setpoint(roll, pitch, yaw_rate, thrust)
+        self._thrust16 = sp.thrust16
+        self.stats.setpoints_forwarded += 1
+
+    # ---- lifecycle --------------------------------------------------------------------------------
+    def connect(self) -> None:
+        """Open the cflib link (TOCs downloaded) and start the two log blocks; LinkError on failure."""
+        from cflib.crazyflie.log import LogConfig
+
+        cf = self._factory() if self._factory else _default_crazyflie(self.opt.cache_dir)
+        done = threading.Event()
+        failure: list[str] = []
+        cf.connected.add_callback(lambda _uri: done.set())
+        cf.connection_failed.add_callback(lambda _uri, msg: (failure.append(msg), done.set()))
+        cf.connection_lost.add_callback(self._on_connection_lost)
+        cf.open_link(self.opt.uri)
+        if not done.wait(self.opt.connect_timeout_s) or failure:
+            cf.close_link()
+            why = (failure[0].splitlines()[0] if failure and failure[0] else
+                   f"no Crazyflie answered within {self.opt.connect_timeout_s:g} s")
+            raise LinkError(f"crazyradio {self.opt.uri}: {why}; is it on, and the URI (channel, rate, address) right?")
+        self.cf = cf
+        for name, variables, cb in (("state", crtp.STATE_BLOCK, self._on_state),
+                                    ("attitude", crtp.ATTITUDE_BLOCK, self._on_attitude)):
+            conf = LogConfig(name=name, period_in_ms=self.opt.log_period_ms)
+            for v in variables:
+                conf.add_variable(v, "float")
+            try:
+                cf.log.add_config(conf)
+            except (KeyError, AttributeError) as e:
+                cf.close_link()
+                raise LinkError(f"crazyradio {self.opt.uri}: cannot log {name} ({e}); is it a Crazyflie 2.x "
+                                "with a Loco deck and the Kalman estimator?") from None
+            conf.data_received_cb.add_callback(cb)
+            conf.error_cb.add_callback(self._on_log_error)
+            conf.start()
+        self._last_log_s = self.wall()
+
+    def service(self, now: float) -> None:
+        """Heartbeat and SYS_STATUS when due; link loss and recovery."""
+        lost = self._cflib_lost is not None or now - self._last_log_s > self.opt.link_timeout_s
+        if lost and not self._lost:
+            self._lost, self._lost_since = True, now
+            self.stats.link_losses += 1
+            why = self._cflib_lost or f"no log data for {self.opt.link_timeout_s:g} s"
+            self._statustext(mavlink.MAV_SEVERITY_CRITICAL, f"crazyradio link lost: {why}")
+            self._next_hb = now  # tell the ground station at once
+        elif not lost and self._lost:
+            self._lost = False
+            self.stats.link_restored += 1
+            self._statustext(mavlink.MAV_SEVERITY_NOTICE, "crazyradio link restored")
+            self._next_hb = now
+        if now >= self._next_hb:
+            self._heartbeat()
+            self._next_hb = now + 1.0
+        if now >= self._next_status:
+            self._sys_status()
+            self._next_status = now + 0.5
+
+    def run(self, ready: Callable[[str], None] | None = None) -> None:
+        """Connect, then serve until ``stop``; the cflib link is closed (a zero setpoint first) at the end."""
+        try:
+            self.connect()
+            if ready is not None:
+                host, port = self.transport.local_address
+                ready(f"udp://{host}:{port}")
+            while not self.stop:
+                for data in self.transport.recv(0.01):
+                    self._handle(data)
+                self.service(self.wall())
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Close the Crazyflie link and the socket (idempotent)."""
+        cf, self.cf = self.cf, None
+        if cf is not None:
+            cf.close_link()  # cflib sends send_setpoint(0, 0, 0, 0) before closing
+        self.transport.close()
+
+
+class _Sink:
+    def __init__(self, bridge: CrazyradioBridge) -> None:
+        self.bridge = bridge
+
+    def write(self, buf: bytes) -> None:
+        self.bridge._write(buf)
+
+
+def _default_crazyflie(cache_dir: str | None) -> Any:
+    try:
+        import cflib.crtp
+        from cflib.crazyflie import Crazyflie
+    except ImportError:
+        raise GcsError("the Crazyradio bridge needs cflib: pip install 'flat-gcs[radio]' (or pip install cflib)") \
+            from None
+    if not cflib.crtp.CLASSES:  # cflib's own driver registry, filled once per process
+        cflib.crtp.init_drivers()
+    return Crazyflie(rw_cache=cache_dir)
+
+
+def bridge_main(options: BridgeOptions, progress: Callable[[str], None] = print) -> int:
+    """`gcs bridge crazyradio`: serve until SIGTERM / SIGINT; prints READY and, at exit, STATS as JSON."""
+    import signal
+
+    bridge = CrazyradioBridge(options)
+
+    def _stop(_sig: int, _frame: object) -> None:
+        bridge.stop = True
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        bridge.run(ready=lambda url: progress(f"READY bridge {url} crazyradio {options.uri}"))
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        progress("STATS " + json.dumps(bridge.stats.as_dict()))
+    return 0

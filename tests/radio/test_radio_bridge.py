@@ -1,0 +1,216 @@
+"""`gcs bridge crazyradio` end to end with the real cflib: the emulator's CRTP endpoint on one side, a
+MAVLink ground station on the other. The sign chain on the vehicle, link loss, errors, and `gcs fly`
+flying the paper mission through the bridge (real time)."""
+
+from __future__ import annotations
+
+import math
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from gcs.bridge.crazyradio import BridgeOptions, listen_spec
+from gcs.errors import LinkError
+from protocols.mavlink_dialect import new_codec
+from protocols.setpoint import encode_attitude_target
+from protocols.thrust import ThrustCurve
+from tests.radio.radio_helpers import PAPER_START, ROOT, fly, start_emulator, stop, summary
+
+HOVER16 = ThrustCurve().hover_thrust16
+
+
+def start_bridge(crtp_where: str, *extra: str) -> tuple[subprocess.Popen, str]:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "bridge", "crazyradio", "--uri", f"udp://{crtp_where}",
+         "--listen", "udpin://127.0.0.1:0", *extra],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    line = proc.stdout.readline().split()
+    assert line[:2] == ["READY", "bridge"], (line, proc.stderr.read() if proc.poll() is not None else "")
+    return proc, line[2]
+
+
+class Gcs:
+    """A minimal MAVLink ground station for the bridge tests."""
+
+    def __init__(self, url: str) -> None:
+        host, port = url.removeprefix("udp://").rsplit(":", 1)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.connect((host, int(port)))
+        self.sock.settimeout(0.005)
+        self.c = new_codec(255, 190)
+        self.msgs: list[tuple[float, object]] = []
+
+    def send(self, msg) -> None:
+        self.sock.send(msg.pack(self.c))
+
+    def heartbeat(self) -> None:
+        self.send(self.c.heartbeat_encode(6, 8, 0, 0, 4))
+
+    def setpoint(self, roll: float, pitch: float, yaw_rate: float, thrust16: int) -> None:
+        f = encode_attitude_target(roll, pitch, 0.0, yaw_rate, thrust16)
+        self.send(self.c.set_attitude_target_encode(0, 1, 1, f.type_mask, list(f.q_wxyz_ned), 0, 0,
+                                                    f.body_yaw_rate_rad_s, f.thrust01))
+
+    def drain(self) -> None:
+        """Everything already waiting (never longer than 50 ms: the bridge streams 200 datagrams/s)."""
+        t_end = time.monotonic() + 0.05
+        while time.monotonic() < t_end:
+            try:
+                data = self.sock.recv(4096)
+            except (TimeoutError, BlockingIOError):
+                return
+            for m in self.c.parse_buffer(data) or []:
+                self.msgs.append((time.monotonic(), m))
+
+    def of(self, kind: str) -> list:
+        return [m for _, m in self.msgs if m.get_type() == kind]
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.fixture
+def rig(tmp_path):
+    truth = tmp_path / "truth.csv"
+    emu, where = start_emulator("--crtp-udp", "127.0.0.1:0", "--start", "airborne", "--start-position", "0,0,1",
+                                "--sensing", "perfect", "--truth-log", str(truth))
+    bridge, url = start_bridge(where)
+    gcs = Gcs(url)
+    yield emu, bridge, gcs, truth
+    gcs.close()
+    assert stop(bridge) == 0
+    assert stop(emu) == 0
+
+
+def _fly_open_loop(gcs: Gcs, roll: float, pitch: float, yaw_rate: float, seconds: float) -> None:
+    gcs.heartbeat()
+    gcs.setpoint(0, 0, 0, 0)  # unlock
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        gcs.setpoint(roll, pitch, yaw_rate, HOVER16)
+        gcs.drain()
+        time.sleep(0.02)
+    gcs.drain()
+
+
+@pytest.mark.parametrize(
+    ("roll_deg", "pitch_deg", "yaw_rate_deg_s", "axis", "sign"),
+    [
+        (0.0, 3.0, 0.0, "x", +1),  # paper theta > 0: nose down, accelerates along +x
+        (3.0, 0.0, 0.0, "y", -1),  # paper phi > 0: right side down, accelerates to the right = -y (FLU world)
+        (0.0, 0.0, 30.0, "yaw", +1),  # paper psi_dot > 0: counter-clockwise seen from above
+    ],
+)
+def test_the_sign_chain_on_the_vehicle_through_the_bridge(rig, roll_deg, pitch_deg, yaw_rate_deg_s, axis, sign):
+    _emu, _bridge, gcs, truth = rig
+    _fly_open_loop(gcs, math.radians(roll_deg), math.radians(pitch_deg), math.radians(yaw_rate_deg_s), 1.2)
+    t = np.loadtxt(truth, delimiter=",", skiprows=1)
+    col = {"x": 1, "y": 2, "yaw": 13}[axis]
+    moved = t[-1, col] - t[0, col]
+    assert sign * moved > {"x": 0.02, "y": 0.02, "yaw": math.radians(10)}[axis], moved
+    # what the ground station reads back: LOCAL_POSITION_NED and ATTITUDE through protocols/
+    pos = gcs.of("LOCAL_POSITION_NED")
+    att = gcs.of("ATTITUDE")
+    assert len(pos) > 30
+    assert len(att) > 30
+    if axis == "x":
+        assert pos[-1].x > pos[0].x + 0.02  # north = world x
+        assert att[-1].pitch < -math.radians(1)  # MAVLink pitch = -theta
+    elif axis == "y":
+        assert pos[-1].y > pos[0].y + 0.02  # east = -world y
+        assert att[-1].roll > math.radians(1)
+    else:
+        assert att[-1].yaw < att[0].yaw - math.radians(10)  # MAVLink yaw = -psi
+    hb = gcs.of("HEARTBEAT")
+    assert hb
+    assert hb[-1].system_status == 4  # MAV_STATE_ACTIVE: thrust commanded
+    assert gcs.of("SYS_STATUS")[-1].voltage_battery == 3900
+
+
+def test_link_loss_is_reported_and_the_recovery_too(rig):
+    emu, _bridge, gcs, _truth = rig
+    _fly_open_loop(gcs, 0.0, 0.0, 0.0, 0.5)
+    emu.send_signal(signal.SIGUSR1)  # the Crazyflie goes out of range (nothing in, nothing out)
+    t_end = time.monotonic() + 1.5
+    while time.monotonic() < t_end:
+        gcs.heartbeat()
+        gcs.drain()
+        time.sleep(0.05)
+    texts = [m.text for m in gcs.of("STATUSTEXT")]
+    assert any(t.startswith("crazyradio link lost") for t in texts), texts
+    assert gcs.of("HEARTBEAT")[-1].system_status == 5  # MAV_STATE_CRITICAL: the firmware levels out
+    n_pos = len(gcs.of("LOCAL_POSITION_NED"))
+    emu.send_signal(signal.SIGUSR1)  # back in range
+    t_end = time.monotonic() + 1.5
+    while time.monotonic() < t_end:
+        gcs.heartbeat()
+        gcs.drain()
+        time.sleep(0.05)
+    texts = [m.text for m in gcs.of("STATUSTEXT")]
+    assert "crazyradio link restored" in texts
+    assert len(gcs.of("LOCAL_POSITION_NED")) > n_pos + 20
+
+
+def test_the_bridge_fails_with_one_line_when_no_crazyflie_answers():
+    dead = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    dead.bind(("127.0.0.1", 0))  # a port where nothing answers
+    port = dead.getsockname()[1]
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "gcs.cli", "bridge", "crazyradio", "--uri", f"udp://127.0.0.1:{port}",
+             "--listen", "udpin://127.0.0.1:0", "--connect-timeout", "1"],
+            cwd=ROOT, capture_output=True, text=True, timeout=30, check=False)
+    finally:
+        dead.close()
+    assert proc.returncode == 3
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("error: ")]
+    assert errors == [f"error: crazyradio udp://127.0.0.1:{port}: no Crazyflie answered within 1 s; is it on, "
+                      "and the URI (channel, rate, address) right?"]
+
+
+def test_bridge_options_are_checked():
+    assert listen_spec("udpin:127.0.0.1:14570") == ("127.0.0.1", 14570)
+    assert listen_spec("udpin://127.0.0.1:0") == ("127.0.0.1", 0)
+    for bad in ("udp://127.0.0.1:14570", "udpin://10.0.0.1:14570", "udpin://127.0.0.1"):
+        with pytest.raises(LinkError):
+            listen_spec(bad)
+    with pytest.raises(LinkError, match="multiple of 10"):
+        BridgeOptions(uri="udp://127.0.0.1:1", log_period_ms=15)
+
+
+def test_gcs_flies_the_paper_mission_through_the_bridge(tmp_path):
+    """The real thing, emulated: gcs fly (real time, 100 Hz) -> MAVLink -> bridge -> cflib -> CRTP/UDP -> emulator."""
+    truth = tmp_path / "truth.csv"
+    emu, where = start_emulator("--crtp-udp", "127.0.0.1:0", *PAPER_START, "--sensing", "perfect",
+                                "--truth-log", str(truth))
+    bridge, url = start_bridge(where)
+    out = tmp_path / "flight"
+    try:
+        proc = fly(ROOT / "missions" / "paper.yaml", out, url)
+    finally:
+        assert stop(bridge) == 0
+        bridge_out = bridge.stdout.read()
+        assert stop(emu) == 0
+    assert proc.returncode == 0, (proc.stdout[-2000:], proc.stderr)
+    s = summary(out)
+    assert s["exit_reason"] == "completed"
+    g = s["guarantees"]
+    assert g["within_eps_c"]
+    assert g["within_thrust_limit"]
+    assert g["within_U"]
+    assert s["iae"] < 0.5  # m s (lockstep over UDP, 100 Hz: about 0.24)
+    t = np.loadtxt(truth, delimiter=",", skiprows=1)
+    assert t[:, 1].max() > 1.9
+    assert t[-1, 3] == pytest.approx(-1.0, abs=0.02)  # landed on the floor
+    import json
+
+    stats = json.loads(next(line for line in bridge_out.splitlines() if line.startswith("STATS ")).split(" ", 1)[1])
+    assert stats["setpoints_forwarded"] >= s["ticks"] - 5
+    assert stats["link_losses"] == 0
+    assert stats["log_errors"] == []
