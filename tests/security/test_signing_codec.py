@@ -257,3 +257,28 @@ def test_signed_frame_layout_is_mavlink2_signing():
     assert len(frame) - len(position(plain)) == 13
     assert frame[-13] == 0
     assert struct.unpack("<Q", frame[-12:-6] + b"\0\0")[0] == 123456789
+
+
+def test_the_link_reports_signing_to_the_flight_loop_and_the_bus():
+    """FlightRunner publishes LinkSample.signing = bool(getattr(link, "signing", False))."""
+    from gcs.link.mavlink_link import MavlinkLink
+    from gcs.runtime.sample import LinkSample
+    from protocols.bus import decode_link, encode_link
+
+    class Quiet:
+        stream, last_error = False, None
+
+        def send(self, data: bytes) -> None: ...
+        def recv(self, timeout_s: float) -> list[bytes]:
+            return []
+        def close(self) -> None: ...
+        def describe(self) -> str:
+            return "quiet://"
+
+    signed = MavlinkLink(Quiet(), signing=SigningState(KEY, source="ephemeral"))
+    plain = MavlinkLink(Quiet())
+    assert bool(getattr(signed, "signing", False)) is True
+    assert bool(getattr(plain, "signing", False)) is False
+    assert signed.signing_report()["key_source"] == "ephemeral"
+    sample = LinkSample(0.0, 1, 1, 0, 0, None, None, signing=signed.signing)
+    assert decode_link(encode_link(sample)).signing is True
