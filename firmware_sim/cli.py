@@ -23,6 +23,7 @@ from firmware_sim.crtp_endpoint import CrtpEndpoint
 from firmware_sim.link import LinkError, SerialLink, UdpLink, parse_link_url
 from firmware_sim.mavlink_endpoint import Endpoint, StreamRates
 from firmware_sim.params import CommanderParams, LocoParams, SimConfig
+from firmware_sim.setpoint_log import SetpointLog
 from firmware_sim.truth_log import TruthLog
 from firmware_sim.vehicle import Vehicle
 from protocols.signing import KeyFileError, SigningState
@@ -50,6 +51,7 @@ class RunOptions:
     baud: int = 57600
     serial_queue_bytes: int = 1024
     crtp_udp: str | None = None  # HOST:PORT: speak CRTP over UDP (cflib's udp:// driver) instead of MAVLink
+    setpoint_log: str | None = None  # CSV of every setpoint received, CLOCK_MONOTONIC stamped
     key_file: str | None = None  # MAVLink 2 signing key (mode 0600)
 
 
@@ -100,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tumble-check", choices=("on", "off"), default="off",
                    help="the firmware's tumble lock (acc z < 0.5 g for 1 s while flying); default off")
     p.add_argument("--truth-log", default=None, help="write ground truth CSV to this path as the flight goes")
+    p.add_argument("--setpoint-log", default=None, metavar="PATH",
+                   help="write every setpoint received, stamped with the system's monotonic clock (latency figures)")
     p.add_argument("--attitude-hz", type=float, default=100.0, help="realtime ATTITUDE(+_QUATERNION) rate")
     p.add_argument("--position-hz", type=float, default=100.0, help="realtime LOCAL_POSITION_NED rate")
     p.add_argument("--sys-status-hz", type=float, default=2.0, help="SYS_STATUS rate")
@@ -180,7 +184,7 @@ def parse_args(argv: list[str] | None) -> RunOptions:
     rates = StreamRates(a.attitude_hz, a.attitude_quaternion_hz, a.position_hz, a.sys_status_hz, 1.0)
     opts = RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log,
                       a.serial, a.baud, a.serial_queue_bytes, a.crtp_udp)
-    return dataclasses.replace(opts, key_file=a.key_file)
+    return dataclasses.replace(opts, key_file=a.key_file, setpoint_log=a.setpoint_log)
 
 
 def run(opts: RunOptions) -> int:
@@ -203,6 +207,7 @@ def run(opts: RunOptions) -> int:
         link.close()
         raise UsageError(f"cannot write --truth-log {opts.truth_log!r}: {e.strerror}") from None
     vehicle = Vehicle(opts.config, np.random.default_rng(opts.seed))
+    splog = _setpoint_log(opts, vehicle)
     ep = Endpoint(vehicle, link, WallClock(opts.speed), opts.mode, opts.step_ms, opts.rates, truth,
                   signing=signing)
 
@@ -226,6 +231,8 @@ def run(opts: RunOptions) -> int:
     finally:
         if truth is not None:
             truth.close()
+        if splog is not None:
+            splog.close()
         link.close()
         if signing is not None:  # a second stdout line at exit, with a key only: what signing refused
             signing.save()
@@ -237,6 +244,18 @@ def run(opts: RunOptions) -> int:
     return 0
 
 
+def _setpoint_log(opts: RunOptions, vehicle: Vehicle) -> SetpointLog | None:
+    """--setpoint-log: every setpoint the vehicle receives is written (stamped) before it is applied."""
+    if opts.setpoint_log is None:
+        return None
+    try:
+        log = SetpointLog(opts.setpoint_log)
+    except OSError as e:
+        raise UsageError(f"cannot write --setpoint-log {opts.setpoint_log!r}: {e.strerror}") from None
+    vehicle.submit_setpoint = log.wrap(vehicle.submit_setpoint)  # type: ignore[method-assign]
+    return log
+
+
 def run_crtp(opts: RunOptions) -> int:
     """The vehicle behind a CRTP-over-UDP endpoint (real time) until a signal."""
     link = UdpLink(parse_link_url(f"udpin:{opts.crtp_udp}"))
@@ -246,6 +265,7 @@ def run_crtp(opts: RunOptions) -> int:
         link.close()
         raise UsageError(f"cannot write --truth-log {opts.truth_log!r}: {e.strerror}") from None
     vehicle = Vehicle(opts.config, np.random.default_rng(opts.seed))
+    splog = _setpoint_log(opts, vehicle)
     ep = CrtpEndpoint(vehicle, link, WallClock(opts.speed), truth)
 
     def _stop(_signum: int, _frame: object) -> None:
@@ -265,6 +285,8 @@ def run_crtp(opts: RunOptions) -> int:
     finally:
         if truth is not None:
             truth.close()
+        if splog is not None:
+            splog.close()
         link.close()
     return 0
 

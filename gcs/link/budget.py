@@ -18,6 +18,7 @@ SERIAL_BITS_PER_BYTE = 10  # 8N1: start + 8 data + stop
 USABLE_FRACTION = 0.8  # of the raw capacity: headroom for retries, parameters, status text
 TELEMETRY_STREAMS = ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED")
 """The streams that scale with the loop rate; the vehicle may turn any of them off (rate 0)."""
+REQUIRED_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED")  # the flight needs these at the loop rate
 BUDGET_RATES = (500, 250, 200, 125, 100, 50, 40, 25, 20, 10)  # Hz: loop rates the refusal may suggest
 
 
@@ -92,7 +93,8 @@ def budget_problem(rate_hz: float, telemetry_hz: float, signing: bool, baud: int
     b = flight_budget(rate_hz, telemetry_hz, signing, baud, streams)
     if b.fits or baud is None or b.capacity_bytes_s is None:
         return None
-    kinds = TELEMETRY_STREAMS if streams is None else tuple(k for k in TELEMETRY_STREAMS if streams.get(k, 0) > 0)
+    kinds = TELEMETRY_STREAMS if streams is None else tuple(
+        k for k in TELEMETRY_STREAMS if k in REQUIRED_STREAMS or streams.get(k, 0) > 0)
     best = highest_rate_that_fits(signing, baud, kinds=kinds)
     usable = USABLE_FRACTION * b.capacity_bytes_s
     hint = f"use tracker.rate_hz <= {best:g}" if best else "use a faster radio"
@@ -100,7 +102,8 @@ def budget_problem(rate_hz: float, telemetry_hz: float, signing: bool, baud: int
         need, what = b.up_bytes_s, f"{rate_hz:g} Hz of setpoints needs"
     else:
         need = b.down_bytes_s
-        rates = ", ".join(f"{k} {streams[k]:.0f} Hz" for k in kinds) if streams is not None else f"{telemetry_hz:g} Hz"
+        rates = (", ".join(f"{k} {streams.get(k, 0.0):.0f} Hz" for k in kinds) if streams is not None
+                 else f"{telemetry_hz:g} Hz")
         what = f"{rate_hz:g} Hz: telemetry ({rates}) needs"
         hint = f"lower the vehicle's stream rates to the loop rate and {hint}"
     return (f"link budget: {what} {math.ceil(need)} B/s but {where} at {baud} baud carries "

@@ -116,7 +116,7 @@ class FlightRunner:
         self._warned_level_out = False
         self._standby_ticks = 0  # ticks since a STANDBY HEARTBEAT in flight
         self.measured_stream_hz: dict[str, float] = {}  # preflight: telemetry stream rates [Hz]
-        self._window0 = (0, 0)  # (frames_in, frames_lost) when the unlock window began
+        self._window0 = (0, 0, 0.0)  # (frames_in, frames_lost, clock) when the telemetry window began
 
     # ---- events and sinks ---------------------------------------------------------------------
     def event(self, t_s: float, kind: str, message: str) -> None:
@@ -280,11 +280,11 @@ class FlightRunner:
         self.event(prof.t_start_s - opt.unlock_s, "info", f"vehicle {self.link.vehicle} on {self.link.describe()}")
         # Unlock: the firmware's thrust lock needs a zero-thrust setpoint; it is also the preflight window.
         t0 = prof.t_start_s - opt.unlock_s
+        self._window0 = (self.link.stats.frames_in, self.link.stats.frames_lost, self.clock.now())
         if not opt.lockstep:
             self._deadlines = Deadlines(self.clock.now() + self.period_s, opt.rate_hz)
             self._fold(0.2)
         start_ref = prof.sample(prof.t_start_s)
-        self._window0 = (self.link.stats.frames_in, self.link.stats.frames_lost)
         t, why = self._unlock(t0, prof.t_start_s, start_ref)
         problem = self._budget_problem() if why == "stale" else None
         if problem:  # a radio too slow for the rates starves the telemetry: say so, not just "no telemetry"
@@ -323,14 +323,15 @@ class FlightRunner:
         return self._run_ticks(t0 + (self.period_s if self.opt.lockstep else 0.0), t1, cmd)
 
     def _budget_problem(self) -> str | None:
-        """The link budget with what the vehicle actually streams: each stream's rate measured over the
-        unlock window (lockstep: one of each per setpoint), scaled up by the share of the vehicle's frames
-        lost on the way (its sequence numbers count what a full radio queue dropped). None if it fits."""
+        """The link budget with what the vehicle actually streams: each stream's arrivals over the telemetry
+        window (the unlock; lockstep: one of each per setpoint), scaled up by the share of the vehicle's
+        frames lost on the way (its sequence numbers count what a full radio queue dropped). None if it fits."""
         tel, opt, st0 = self.telemetry, self.opt, self.link.stats
         got = st0.frames_in - self._window0[0]
         lost = st0.frames_lost - self._window0[1]
         offered = (got + lost) / got if got > 0 else 1.0
-        streams = {k: (opt.rate_hz if opt.lockstep else s.rate_hz() * offered)
+        span = max(1e-3, self.clock.now() - self._window0[2])
+        streams = {k: (opt.rate_hz if opt.lockstep else s.count / span * offered)
                    for k in TELEMETRY_STREAMS if (s := tel.streams.get(k)) is not None}
         self.measured_stream_hz = streams
         lost_note = f"; {lost} of the vehicle's frames lost on the way" if lost else ""
