@@ -120,6 +120,7 @@ def test_a_link_outage_engages_the_failsafe_and_ends_on_the_floor(tmp_path, outa
             time.sleep(2.0)
             proxy.start_outage(outage_s)
             stdout, stderr = fly.communicate(timeout=120)
+            time.sleep(1.5)  # a locked vehicle may still be falling when the ground station is done
     finally:
         stop_emulator(emu)
     assert fly.returncode == 4, (stdout[-3000:], stderr)
@@ -137,11 +138,13 @@ def test_a_link_outage_engages_the_failsafe_and_ends_on_the_floor(tmp_path, outa
     assert t[-1, 3] <= -1.0 + 0.01  # on the floor (z = -1)
     high = t[:, 3] > -1.0 + 0.3  # more than 30 cm above the floor (the last touch may drop a few cm at motors off)
     fastest_down = -t[high, 6].min()
-    if landed:  # a quintic descent (peak about 1.9 h / T), not a fall (free fall from 1 m: 3.8 m/s at 30 cm)
+    # a free fall from 1 m or more is at 3.7 m/s or more 30 cm above the floor; the quintic landing (2 s for
+    # this mission's large U_z) peaks near 1.9 h / T, about 1.2-1.7 m/s with the tracking lag
+    if landed:
         assert "landed under control" in s["exit_reason"]
-        assert fastest_down < 1.6
+        assert fastest_down < 2.5
     else:  # locked in the air by the vehicle's own watchdog: it dropped, as a Crazyflie does
-        assert fastest_down > 2.0
+        assert fastest_down > 2.5
 
 
 def test_emulator_restart_mid_flight_is_detected_and_ends_with_motors_off(tmp_path):
