@@ -20,7 +20,7 @@ from types import MappingProxyType
 from gcs.errors import LinkError
 from gcs.link.sitl import SitlOptions, SitlTransport
 from gcs.link.tlog import MAVLINK1_MAGIC, TlogWriter
-from gcs.link.transports import TRANSPORTS, Transport
+from gcs.link.transports import TRANSPORTS, Transport, UdpIn
 from gcs.link.url import parse_link_url
 from protocols.mavlink_dialect import MAVLinkMessage, mavlink, reset_parser
 from protocols.setpoint import AttitudeTargetFields
@@ -190,6 +190,7 @@ class MavlinkLink:
         self._next_heartbeat = -1e18
         self._next_timesync = -1e18
         self._closed = False
+        self._trusted_peer: tuple | None = None  # udpin + signing: the last sender with a good signature
 
     # ---- signing --------------------------------------------------------------------------------
     @property
@@ -264,12 +265,21 @@ class MavlinkLink:
         """Wait up to timeout_s; return the well-formed messages for us (never raises on bad data)."""
         chunks = self.transport.recv(timeout_s)
         out: list[MAVLinkMessage] = []
-        for chunk in chunks:
+        good_before_last = 0
+        for i, chunk in enumerate(chunks):
+            if i == len(chunks) - 1:
+                good_before_last = self._rx.signing.goodsig_count
             self.stats.bytes_in += len(chunk)
             self.stats.datagrams_in += 1
             for msg in self._parse(chunk):
                 if self._accept(msg):
                     out.append(msg)
+        if chunks and self.signing_state is not None and isinstance(self.transport, UdpIn):
+            # udpin replies to the last sender: with signing, only an authenticated sender becomes the peer
+            if self._rx.signing.goodsig_count > good_before_last:
+                self._trusted_peer = self.transport.peer
+            else:
+                self.transport.peer = self._trusted_peer
         return out
 
     def _parse(self, chunk: bytes) -> list[MAVLinkMessage]:

@@ -294,3 +294,42 @@ def test_unsigned_sitl_on_request_and_key_path_not_key_on_the_command_line(tmp_p
     assert proc.returncode == 0, proc.stderr
     assert "UNSIGNED" in proc.stdout
     assert summary(out)["link_stats"]["signing"] == {"enabled": False, "key_source": None}
+
+
+def test_a_rogue_sender_cannot_take_over_a_udpin_ground_station(tmp_path):
+    """udpin replies to the last sender; with signing only an authenticated sender becomes the peer, so
+    unsigned datagrams from a rogue socket are refused and get no setpoints, and the flight completes."""
+    key = make_key(tmp_path)
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    gport = probe.getsockname()[1]
+    probe.close()
+    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim", "--connect", f"udpout:127.0.0.1:{gport}", *EMU,
+                            "--key-file", str(key)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out = tmp_path / "f"
+    rogue = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rogue.settimeout(0.002)
+    plain = new_codec(1, 1)
+    got = sent = 0
+    try:
+        assert emu.stdout.readline().startswith("READY")
+        fly = start_fly("missions/paper.yaml", out, "--link", f"udpin://127.0.0.1:{gport}", "--lockstep",
+                        "--key", str(key))
+        wait_for_phase(out, "track")
+        for _ in range(200):
+            rogue.sendto(bytes(plain.heartbeat_encode(2, 8, 0, 0, 4).pack(plain)), ("127.0.0.1", gport))
+            sent += 1
+            try:
+                rogue.recv(4096)
+                got += 1
+            except TimeoutError:
+                pass
+        stdout, stderr = fly.communicate(timeout=120)
+    finally:
+        rogue.close()
+        stop_emulator(emu)
+    assert fly.returncode == 0, (stdout[-2000:], stderr)
+    s = summary(out)
+    assert s["exit_reason"] == "completed"
+    assert s["link_stats"]["signing"]["unsigned_rejected"] == sent
+    assert got == 0
