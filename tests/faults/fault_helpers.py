@@ -54,11 +54,13 @@ def start_fly(mission: str, out: Path, *extra: str) -> subprocess.Popen:
     )
 
 
-def wait_for_phase(out: Path, phase: str, timeout_s: float = 60.0) -> float:
-    """Wait until the flight's checkpointed events.jsonl shows ``phase``; returns its flight time."""
+def wait_for_phase(out: Path, phase: str, timeout_s: float = 60.0, proc: subprocess.Popen | None = None) -> float:
+    """Wait until the flight's checkpointed events.jsonl shows ``phase``; returns its flight time. With
+    ``proc``: fail at once (with its output) if the flight ended before reaching the phase."""
     deadline = time.monotonic() + timeout_s
     events = out / "events.jsonl"
     while time.monotonic() < deadline:
+        ended = proc is not None and proc.poll() is not None
         if events.exists():
             for line in events.read_text().splitlines():
                 try:
@@ -67,6 +69,10 @@ def wait_for_phase(out: Path, phase: str, timeout_s: float = 60.0) -> float:
                     continue
                 if ev["kind"] == "phase" and ev["message"] == phase:
                     return float(ev["t_s"])
+        if ended:
+            stdout, stderr = proc.communicate()
+            raise AssertionError(f"the flight ended (exit {proc.returncode}) before phase {phase!r}: "
+                                 f"{stdout[-1500:]} {stderr[-1500:]}")
         time.sleep(0.02)
     raise AssertionError(f"phase {phase!r} not reached within {timeout_s} s")
 

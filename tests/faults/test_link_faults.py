@@ -116,7 +116,7 @@ def test_a_link_outage_engages_the_failsafe_and_ends_on_the_floor(tmp_path, outa
     try:
         with ImpairmentProxy(("127.0.0.1", port)) as proxy:
             fly = start_fly(SHORT, out, "--link", f"udp://127.0.0.1:{proxy.port}", "--key", str(key))
-            wait_for_phase(out, "track")
+            wait_for_phase(out, "track", proc=fly)
             time.sleep(2.0)
             proxy.start_outage(outage_s)
             stdout, stderr = fly.communicate(timeout=120)
@@ -156,7 +156,7 @@ def test_emulator_restart_mid_flight_is_detected_and_ends_with_motors_off(tmp_pa
     emu2 = None
     try:
         fly = start_fly(SHORT, out, "--link", f"udp://127.0.0.1:{port}", "--key", str(key))
-        wait_for_phase(out, "track")
+        wait_for_phase(out, "track", proc=fly)
         time.sleep(1.5)
         emu.kill()  # a crash: no clean exit
         emu.wait()
@@ -183,7 +183,7 @@ def test_a_reboot_command_in_flight_is_detected_and_ends_with_motors_off(tmp_pat
     out = tmp_path / "f"
     try:
         fly = start_fly(SHORT, out, "--link", f"udp://127.0.0.1:{port}", "--key", str(key))
-        wait_for_phase(out, "track")
+        wait_for_phase(out, "track", proc=fly)
         time.sleep(1.0)
         import socket
 
@@ -212,7 +212,7 @@ def test_killed_ground_station_leaves_a_complete_record_and_no_emulator(tmp_path
     lock) is tests/fly/test_fly_faults.py::test_killed_ground_station_lets_the_watchdog_level_out_then_lock."""
     out = tmp_path / "f"
     fly = start_fly("missions/paper.yaml", out, "--perfect-sensing")
-    wait_for_phase(out, "track")
+    wait_for_phase(out, "track", proc=fly)
     time.sleep(0.3)
     fly.send_signal(signal.SIGKILL)
     fly.wait()

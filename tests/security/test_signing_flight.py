@@ -80,7 +80,7 @@ def fly_through_proxy(tmp_path: Path, key: Path, name: str, attack: bool) -> tup
             fly = start_fly("missions/paper.yaml", out, "--link", f"udp://127.0.0.1:{proxy.port}", "--lockstep",
                             "--key", str(key))
             if attack:
-                wait_for_phase(out, "track")
+                wait_for_phase(out, "track", proc=fly)
                 frames = attack_frames(list(captured["up"]), list(captured["down"]))
                 for direction, by_reason in frames.items():
                     for reason, fs in by_reason.items():
@@ -315,7 +315,7 @@ def test_a_rogue_sender_cannot_take_over_a_udpin_ground_station(tmp_path):
         assert emu.stdout.readline().startswith("READY")
         fly = start_fly("missions/paper.yaml", out, "--link", f"udpin://127.0.0.1:{gport}", "--lockstep",
                         "--key", str(key))
-        wait_for_phase(out, "track")
+        wait_for_phase(out, "track", proc=fly)
         for _ in range(200):
             rogue.sendto(bytes(plain.heartbeat_encode(2, 8, 0, 0, 4).pack(plain)), ("127.0.0.1", gport))
             sent += 1
