@@ -8,7 +8,8 @@ Modules, in the order the data flows:
 - rigid_body: 6-DOF body with quaternion attitude and the floor; filters: the gyro's 2-pole low-pass;
 - loco: TWR ranging with noise, outliers and the 4-sigma gate; estimator: the error-state EKF;
 - vehicle: the 1 kHz loop tying them together (``Vehicle.truth`` vs ``Vehicle.estimate``);
-- clock, link, mavlink_endpoint, param_table, truth_log, cli: time, UDP, MAVLink, parameters, CLI.
+- clock, link, mavlink_endpoint, param_table, truth_log, cli: time, UDP and serial, MAVLink, parameters, CLI;
+- crtp_endpoint: CRTP over UDP for cflib (a real Crazyflie's protocol); setpoint_log: latency figures.
 
 Imports protocols/ only, never gcs/.
 """

@@ -120,7 +120,8 @@ class SerialLink:
     radio's buffer does); bytes read are released to the parser no faster than that rate either (so a
     pty, whose termios baud does not throttle anything, behaves like the radio). ``path == "pty"``
     creates a pseudo-terminal pair: the emulator keeps the master end and ``device`` names the slave
-    end for the ground station (``serial:///dev/pts/N?baud=...``).
+    end for the ground station (``serial:///dev/pts/N?baud=...``); nothing is sent on it until the ground
+    station has sent something (``dropped_no_peer``), so it never reads stale or half frames at open.
     """
 
     stream = True
@@ -162,6 +163,8 @@ class SerialLink:
         self.tx_dropped = 0  # frames dropped because the output queue was full
         self.tx_bytes = 0
         self.rx_bytes = 0
+        self.is_pty = path == "pty"
+        self.dropped_no_peer = 0  # pty: frames not sent before the ground station spoke
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -170,6 +173,9 @@ class SerialLink:
 
     def send(self, data: bytes) -> None:
         """Queue one frame; dropped (counted) if the output queue has no room for it."""
+        if self.is_pty and self.peer is None:
+            self.dropped_no_peer += 1
+            return
         if len(self._out) + len(data) > self.queue_bytes:
             self.tx_dropped += 1
             return

@@ -76,6 +76,7 @@ class BridgeStats:
     link_losses: int = 0
     link_restored: int = 0
     timesync_answers: int = 0
+    gcs_heartbeats: int = 0  # HEARTBEATs from the ground station (the other direction of "heartbeats both ways")
     log_errors: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
@@ -202,6 +203,8 @@ class CrazyradioBridge:
                 continue
             if kind == "SET_ATTITUDE_TARGET":
                 self._forward(msg)
+            elif kind == "HEARTBEAT":
+                self.stats.gcs_heartbeats += 1
             elif kind == "TIMESYNC" and msg.tc1 == 0:
                 with self._tx_lock:
                     self.tx.timesync_send(self._time_ms * 1_000_000, msg.ts1)

@@ -138,6 +138,19 @@ class FlightRunner:
         for msg in self.link.poll(max(0.0, timeout_s)):
             self.telemetry.update(msg, now)
 
+    def _prime(self, window_s: float = 0.2) -> None:
+        """Real time, before the first tick: fold telemetry for window_s, and on until a full state (ATTITUDE
+        and LOCAL_POSITION_NED) is in, for at most the telemetry timeout more. Over a serial radio or the
+        Crazyradio bridge the streams arrive milliseconds apart, not in one datagram: without this the first
+        tick could come between them and find no position."""
+        t = self.clock.now()
+        end, give_up = t + window_s, t + window_s + self.opt.telemetry_timeout_s
+        while True:
+            now = self.clock.now()
+            if now >= give_up or (now >= end and self.telemetry.state() is not None):
+                return
+            self._fold(min(0.02, (end if now < end else give_up) - now))
+
     def _wait_tick(self) -> bool:
         """Wait for the next tick; False if telemetry went stale."""
         tel = self.telemetry
@@ -282,8 +295,8 @@ class FlightRunner:
         t0 = prof.t_start_s - opt.unlock_s
         self._window0 = (self.link.stats.frames_in, self.link.stats.frames_lost, self.clock.now())
         if not opt.lockstep:
+            self._prime()
             self._deadlines = Deadlines(self.clock.now() + self.period_s, opt.rate_hz)
-            self._fold(0.2)
         start_ref = prof.sample(prof.t_start_s)
         t, why = self._unlock(t0, prof.t_start_s, start_ref)
         problem = self._budget_problem() if why == "stale" else None

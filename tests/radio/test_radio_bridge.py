@@ -213,4 +213,5 @@ def test_gcs_flies_the_paper_mission_through_the_bridge(tmp_path):
     stats = json.loads(next(line for line in bridge_out.splitlines() if line.startswith("STATS ")).split(" ", 1)[1])
     assert stats["setpoints_forwarded"] >= s["ticks"] - 5
     assert stats["link_losses"] == 0
+    assert stats["gcs_heartbeats"] >= 20  # 1 Hz from gcs fly over a flight of about 24 s
     assert stats["log_errors"] == []

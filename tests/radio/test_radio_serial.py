@@ -4,6 +4,9 @@
 from __future__ import annotations
 
 import os
+import select
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -18,7 +21,7 @@ from gcs.link.budget import (
     highest_rate_that_fits,
 )
 from protocols.mavlink_dialect import new_codec
-from tests.radio.radio_helpers import PAPER_START, events, fly, mission_at, start_emulator, stop, summary
+from tests.radio.radio_helpers import PAPER_START, ROOT, events, fly, mission_at, start_emulator, stop, summary
 
 
 class FakeClock:
@@ -46,6 +49,13 @@ def pty_link():
     clock = FakeClock()
     link = SerialLink("pty", 57600, queue_bytes=1024, now=clock)
     peer = os.open(link.device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    link.send(bytes(50))
+    assert link.dropped_no_peer == 1  # silent until the ground station speaks
+    os.write(peer, b"\xfd")
+    select.select([link.sock], [], [], 1.0)
+    assert link.recv() is None  # read, still on the wire
+    clock.t += 0.01
+    assert link.recv() == (b"\xfd", ("serial", 0))
     yield link, peer, clock
     os.close(peer)
     link.close()
@@ -82,8 +92,6 @@ def test_a_full_output_queue_drops_whole_frames_and_counts_them(pty_link):
 def test_reads_are_released_at_the_baud_rate_too(pty_link):
     link, peer, clock = pty_link
     os.write(peer, bytes(100))
-    import select
-
     select.select([link.sock], [], [], 1.0)
     assert link.recv() is None  # read from the device, still "on the wire"
     assert link.wait_hint_s() == pytest.approx(100 * 10 / 57600)
@@ -120,7 +128,6 @@ def test_emulator_on_a_device_path_speaks_mavlink_over_a_test_owned_pty():
         c = new_codec(255, 190)
         os.write(master, c.heartbeat_encode(6, 8, 0, 0, 4).pack(c))
         types: dict[str, int] = {}
-        import select
         import time
 
         t_end = time.monotonic() + 1.5
@@ -179,8 +186,11 @@ def test_gcs_flies_the_paper_mission_over_a_57600_baud_pty(tmp_path):
     assert g["within_U"]
     assert s["iae"] < 0.6  # m s (the same mission at 25 Hz in lockstep over UDP: 0.27; seen here: 0.36)
     ls = s["link_stats"]
-    assert ls["bad_frames"] <= 1
-    assert ls["frames_lost"] == 0  # the budget fits: the radio's queue never dropped a frame
+    # The emulator's pty stays silent until the ground station speaks (no stale bytes at open), and the
+    # budget fits: nothing is corrupted, and the radio's queue drops nothing.
+    assert ls["bad_frames"] == 0
+    assert ls["frames_lost"] == 0
+    assert ls["types_in"]["LOCAL_POSITION_NED"] >= 0.95 * s["ticks"]
     assert ls["types_in"].get("ATTITUDE_QUATERNION", 0) == 0
     streams = next(e["message"] for e in events(out) if e["message"].startswith("telemetry streams"))
     rates = dict(part.rsplit(" ", 2)[:2] for part in streams.split(": ", 1)[1].split(", "))
@@ -212,3 +222,25 @@ def test_gcs_refuses_a_flight_the_radio_cannot_carry(tmp_path, rate_hz, emu_rate
     for n in needles:
         assert n in reason, reason
     assert summary(out)["guarantees"]["max_thrust_r_m_s2"] == 0.0  # it never took off
+
+
+def test_lockstep_over_a_slow_serial_link_flies_the_same_flight_as_over_udp(tmp_path):
+    """Lockstep waits for every step's bytes: slower than UDP, but the same flight, bit for bit."""
+    mission = mission_at(25, tmp_path)
+    emu, dev = start_emulator("--serial", "pty", "--baud", "115200", "--mode", "lockstep", "--step-ms", "40",
+                              *PAPER_START, "--sensing", "perfect")
+    try:
+        serial = subprocess.run(
+            [sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(tmp_path / "serial"), "--link",
+             f"serial://{dev}?baud=115200", "--lockstep", "--telemetry", "off"],
+            cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+    finally:
+        assert stop(emu) == 0
+    udp = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(tmp_path / "udp"), "--perfect-sensing",
+         "--telemetry", "off"], cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+    assert serial.returncode == 0, serial.stdout[-2000:]
+    assert udp.returncode == 0, udp.stdout[-2000:]
+    a, b = summary(tmp_path / "serial"), summary(tmp_path / "udp")
+    assert a["ticks"] == b["ticks"]
+    assert a["iae"] == b["iae"]  # the same setpoints, the same steps: the same flight
