@@ -210,7 +210,8 @@ def test_quat_world_to_ned_is_f_r_f_and_matches_the_euler_mapping(phi: float, th
     assert same_rotation_quat(q_NED, euler_zyx_to_quat_wxyz(*paper_euler_to_mavlink(phi, theta, psi)))
     assert quat_ned_to_world(q_NED) == q_WB
     roll, pitch, yaw = quat_wxyz_to_euler_zyx(q_NED)
-    assert (roll, pitch) == pytest.approx((phi, -theta), abs=1e-9)
+    assert wrap_pi(roll - phi) == pytest.approx(0.0, abs=1e-9)  # roll = +-pi are the same angle
+    assert pitch == pytest.approx(-theta, abs=1e-9)
     assert wrap_pi(yaw + psi) == pytest.approx(0.0, abs=1e-9)
 
 
