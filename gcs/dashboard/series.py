@@ -174,7 +174,7 @@ SERIES: tuple[Series, ...] = (
     ),
 )
 
-LINK_COUNTERS = ("frames_in", "frames_out", "frames_lost", "bad_frames")
+LINK_COUNTERS = ("frames_in", "frames_out", "frames_lost", "bad_frames", "signing")  # signing: 1 = MAVLink 2 signing on
 LINK_TIMES = ("rtt_s", "clock_offset_s")
 
 
