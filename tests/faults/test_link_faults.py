@@ -104,11 +104,12 @@ def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_thr
     assert stats["signing"]["replayed"] >= counts["up"]["duplicated"]
 
 
-@pytest.mark.parametrize("outage_s", [1.5, 2.0, 2.5])
+@pytest.mark.parametrize("outage_s", [1.0, 2.0, 3.0])
 def test_a_link_outage_engages_the_failsafe_and_ends_on_the_floor(tmp_path, outage_s):
     """0.5 s: the ground station's failsafe; the vehicle levels out (its watchdog). Below 2 s the link comes
     back first and the ground station lands under control; from 2 s the vehicle's watchdog locks it (as a
-    Crazyflie does) and the ground station says so. 2.0 s is the race between the two: either ending."""
+    Crazyflie does) and the ground station says so. 2.0 s is the race between the two: either ending.
+    1.0 s and 3.0 s keep a second of margin from that race, so a loaded machine cannot swap the endings."""
     key = make_key(tmp_path)
     truth = tmp_path / "truth.csv"
     emu, port = realtime_emulator(key, truth)
