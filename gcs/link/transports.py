@@ -17,7 +17,7 @@ import select
 import socket
 from collections.abc import Mapping
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, Self, runtime_checkable
 
 from gcs.errors import LinkError
 from gcs.link.url import LinkSpec
@@ -127,6 +127,22 @@ class _UdpBase:
             self.tx_errors += 1
             self.last_error = e.strerror or str(e)
 
+    @classmethod
+    def from_spec(
+        cls, spec: LinkSpec, *, connect_timeout_s: float = 5.0, sitl_options: SitlOptions | None = None
+    ) -> Self:
+        """Registry constructor (UdpOut and UdpIn alike)."""
+        host, port = _net(spec)
+        return cls(host, port, spec.url)  # type: ignore[call-arg]
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        """(host, port) of our end (for udpin with port 0: the real port)."""
+        if self.sock is None:
+            raise LinkError(f"{self.describe()} is closed")
+        host, port = self.sock.getsockname()[:2]
+        return host, port
+
     def close(self) -> None:
         """Close the socket (idempotent)."""
         if self.sock is not None:
@@ -157,22 +173,6 @@ class UdpOut(_UdpBase):
         sock.setblocking(False)
         self.sock = sock
         self.peer = addr
-
-    @classmethod
-    def from_spec(
-        cls, spec: LinkSpec, *, connect_timeout_s: float = 5.0, sitl_options: SitlOptions | None = None
-    ) -> UdpOut:
-        """Registry constructor."""
-        host, port = _net(spec)
-        return cls(host, port, spec.url)
-
-    @property
-    def local_address(self) -> tuple[str, int]:
-        """(host, port) of our end."""
-        if self.sock is None:
-            raise LinkError(f"{self.describe()} is closed")
-        host, port = self.sock.getsockname()[:2]
-        return host, port
 
     def send(self, data: bytes) -> None:
         """Send a datagram to the vehicle."""
@@ -208,22 +208,6 @@ class UdpIn(_UdpBase):
         self.sock = sock
         self.peer: tuple | None = None
         self.dropped_no_peer = 0
-
-    @classmethod
-    def from_spec(
-        cls, spec: LinkSpec, *, connect_timeout_s: float = 5.0, sitl_options: SitlOptions | None = None
-    ) -> UdpIn:
-        """Registry constructor."""
-        host, port = _net(spec)
-        return cls(host, port, spec.url)
-
-    @property
-    def local_address(self) -> tuple[str, int]:
-        """(host, port) actually bound (port 0 becomes the real port)."""
-        if self.sock is None:
-            raise LinkError(f"{self.describe()} is closed")
-        host, port = self.sock.getsockname()[:2]
-        return host, port
 
     def _on_datagram(self, addr: tuple) -> None:
         self.peer = addr
