@@ -80,6 +80,20 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def _install_signals(ep: object) -> None:
+    """SIGTERM/SIGINT stop the endpoint cleanly; SIGUSR1 toggles "mute" (nothing sent, setpoints still act)."""
+
+    def _stop(_signum: int, _frame: object) -> None:
+        ep.stop = True  # type: ignore[attr-defined]
+
+    def _mute(_signum: int, _frame: object) -> None:
+        ep.muted = not ep.muted  # type: ignore[attr-defined]
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGUSR1, _mute)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line."""
     p = _Parser(prog="firmware-sim", description="Software-in-the-loop Crazyflie 2.x speaking MAVLink 2.")
@@ -211,15 +225,7 @@ def run(opts: RunOptions) -> int:
     ep = Endpoint(vehicle, link, WallClock(opts.speed), opts.mode, opts.step_ms, opts.rates, truth,
                   signing=signing)
 
-    def _stop(_signum: int, _frame: object) -> None:
-        ep.stop = True
-
-    def _mute(_signum: int, _frame: object) -> None:
-        ep.muted = not ep.muted
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-    signal.signal(signal.SIGUSR1, _mute)
+    _install_signals(ep)
     host, port = link.local_address
     if isinstance(link, SerialLink):
         sys.stdout.write(f"READY serial {link.device}\n")
@@ -268,15 +274,7 @@ def run_crtp(opts: RunOptions) -> int:
     splog = _setpoint_log(opts, vehicle)
     ep = CrtpEndpoint(vehicle, link, WallClock(opts.speed), truth)
 
-    def _stop(_signum: int, _frame: object) -> None:
-        ep.stop = True
-
-    def _mute(_signum: int, _frame: object) -> None:
-        ep.muted = not ep.muted
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-    signal.signal(signal.SIGUSR1, _mute)
+    _install_signals(ep)
     host, port = link.local_address
     sys.stdout.write(f"READY crtp-udp {host}:{port}\n")
     sys.stdout.flush()
