@@ -15,6 +15,7 @@ import math
 import signal
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -215,11 +216,7 @@ def run(opts: RunOptions) -> int:
     else:
         link = UdpLink(parse_link_url(opts.link))
     truth = None
-    try:
-        truth = TruthLog(opts.truth_log) if opts.truth_log else None
-    except OSError as e:
-        link.close()
-        raise UsageError(f"cannot write --truth-log {opts.truth_log!r}: {e.strerror}") from None
+    truth = _open_truth_log(opts, link)
     vehicle = Vehicle(opts.config, np.random.default_rng(opts.seed))
     splog = _setpoint_log(opts, vehicle)
     ep = Endpoint(vehicle, link, WallClock(opts.speed), opts.mode, opts.step_ms, opts.rates, truth,
@@ -235,11 +232,7 @@ def run(opts: RunOptions) -> int:
     try:
         ep.run()
     finally:
-        if truth is not None:
-            truth.close()
-        if splog is not None:
-            splog.close()
-        link.close()
+        _close_outputs(truth, splog, link)
         if signing is not None:  # a second stdout line at exit, with a key only: what signing refused
             signing.save()
             c = ep.counters
@@ -248,6 +241,24 @@ def run(opts: RunOptions) -> int:
             sys.stdout.write("STATS " + json.dumps(stats) + "\n")
             sys.stdout.flush()
     return 0
+
+
+def _open_truth_log(opts: RunOptions, link: Any) -> TruthLog | None:
+    """--truth-log, opened before the endpoint runs; a path we cannot write closes the link and says so."""
+    try:
+        return TruthLog(opts.truth_log) if opts.truth_log else None
+    except OSError as e:
+        link.close()
+        raise UsageError(f"cannot write --truth-log {opts.truth_log!r}: {e.strerror}") from None
+
+
+def _close_outputs(truth: TruthLog | None, splog: SetpointLog | None, link: Any) -> None:
+    """Flush and close what a run opened (truth log, setpoint log, the link)."""
+    if truth is not None:
+        truth.close()
+    if splog is not None:
+        splog.close()
+    link.close()
 
 
 def _setpoint_log(opts: RunOptions, vehicle: Vehicle) -> SetpointLog | None:
@@ -265,11 +276,7 @@ def _setpoint_log(opts: RunOptions, vehicle: Vehicle) -> SetpointLog | None:
 def run_crtp(opts: RunOptions) -> int:
     """The vehicle behind a CRTP-over-UDP endpoint (real time) until a signal."""
     link = UdpLink(parse_link_url(f"udpin:{opts.crtp_udp}"))
-    try:
-        truth = TruthLog(opts.truth_log) if opts.truth_log else None
-    except OSError as e:
-        link.close()
-        raise UsageError(f"cannot write --truth-log {opts.truth_log!r}: {e.strerror}") from None
+    truth = _open_truth_log(opts, link)
     vehicle = Vehicle(opts.config, np.random.default_rng(opts.seed))
     splog = _setpoint_log(opts, vehicle)
     ep = CrtpEndpoint(vehicle, link, WallClock(opts.speed), truth)
@@ -281,11 +288,7 @@ def run_crtp(opts: RunOptions) -> int:
     try:
         ep.run()
     finally:
-        if truth is not None:
-            truth.close()
-        if splog is not None:
-            splog.close()
-        link.close()
+        _close_outputs(truth, splog, link)
     return 0
 
 

@@ -27,7 +27,8 @@ from gcs.dashboard.series import (
     world_root,
 )
 from gcs.dashboard.target import ConnectGrpc, DashboardTarget, LoopbackServer, SaveRrd, ServeWeb, SpawnViewer
-from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
+from gcs.runtime.sample import LinkSample
+from gcs.telemetry.sink import QueuedSink
 from gcs.telemetry.worker import BackgroundWorker, SinkStats
 from protocols.bus import FlightDescription, check_vehicle_id, finite_or_nan
 from protocols.frames import euler_zyx_to_quat_wxyz
@@ -41,7 +42,7 @@ def quat_xyzw_from_paper_euler(roll: float, pitch: float, yaw: float) -> tuple[f
     return (x, y, z, w)
 
 
-class RerunDashboard:
+class RerunDashboard(QueuedSink):
     """Logs one vehicle's flight to Rerun (live viewer, .rrd file or loopback web viewer)."""
 
     def __init__(
@@ -98,19 +99,7 @@ class RerunDashboard:
         if flight is not None:
             self.set_flight(flight)
 
-    # --- TelemetrySink (loop side: queue only) ---------------------------------------------------
-    def publish_tick(self, sample: TickSample) -> None:
-        """Queue one tick."""
-        self._worker.submit(("tick", sample))
-
-    def publish_event(self, event: FlightEvent) -> None:
-        """Queue one event (logged as a TextLog line)."""
-        self._worker.submit(("event", event))
-
-    def publish_link(self, link: LinkSample) -> None:
-        """Queue one link sample."""
-        self._worker.submit(("link", link))
-
+    # --- TelemetrySink: publish_tick/event/link queue only (QueuedSink) --------------------------
     def set_flight(self, flight: FlightDescription) -> None:
         """The flight description: scene and limit lines (before the first tick, or as soon as known)."""
         self._worker.submit(("flight", flight))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
 
@@ -26,6 +26,25 @@ class TelemetrySink(Protocol):
     def close(self) -> None:
         """Flush what is queued (bounded time) and release the resources; idempotent."""
         ...
+
+
+class QueuedSink:
+    """The loop side of a sink backed by a BackgroundWorker (``self._worker``): each call only queues a
+    (kind, sample) item, which the worker's handler takes in order on its own thread."""
+
+    _worker: Any  # gcs.telemetry.worker.BackgroundWorker, set by the subclass
+
+    def publish_tick(self, sample: TickSample) -> None:
+        """Queue one tick (never blocks; a full queue drops and counts)."""
+        self._worker.submit(("tick", sample))
+
+    def publish_event(self, event: FlightEvent) -> None:
+        """Queue one event."""
+        self._worker.submit(("event", event))
+
+    def publish_link(self, link: LinkSample) -> None:
+        """Queue one link sample."""
+        self._worker.submit(("link", link))
 
 
 class NullSink:

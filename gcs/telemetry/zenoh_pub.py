@@ -14,13 +14,13 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
 from gcs.telemetry.config import TelemetryConfig
+from gcs.telemetry.sink import QueuedSink
 from gcs.telemetry.worker import BackgroundWorker, SinkStats
 from protocols import bus
 
 
-class ZenohPublisher:
+class ZenohPublisher(QueuedSink):
     """Publishes one vehicle's ticks, events, link statistics and flight description (a TelemetrySink)."""
 
     def __init__(self, config: TelemetryConfig, vehicle_id: str, *, blocking: bool = False,
@@ -42,19 +42,7 @@ class ZenohPublisher:
             f"zenoh-pub-{vehicle_id}", self._send, maxsize=config.queue_size, blocking=blocking
         )
 
-    # --- loop side (cheap) -----------------------------------------------------------------------
-    def publish_tick(self, sample: TickSample) -> None:
-        """Queue one tick (never blocks; a full queue drops and counts)."""
-        self._worker.submit(("tick", sample))
-
-    def publish_event(self, event: FlightEvent) -> None:
-        """Queue one event."""
-        self._worker.submit(("event", event))
-
-    def publish_link(self, link: LinkSample) -> None:
-        """Queue one link sample."""
-        self._worker.submit(("link", link))
-
+    # --- loop side: publish_tick/event/link only queue (QueuedSink) ------------------------------
     def publish_flight(self, flight: bus.FlightDescription) -> None:
         """Publish the flight description now (once, before the loop starts) and serve it to queries."""
         if flight.vehicle_id != self.vehicle_id:
