@@ -114,6 +114,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--floor-z", type=float, default=0.0, help="world z of the floor in metres (default 0)")
     p.add_argument("--anchors", default=None,
                    help="Loco anchors 'x,y,z;x,y,z;...' world z-up metres, 4..8 (default: 6 around a 4 x 4 x 3 m room)")
+    p.add_argument("--range-noise-std", type=float, default=None, metavar="M",
+                   help=f"Loco range noise std dev in metres (default {LocoParams().range_noise_std_m:g}; "
+                        "the EKF always assumes 0.25 as the firmware does)")
     p.add_argument("--tumble-check", choices=("on", "off"), default="off",
                    help="the firmware's tumble lock (acc z < 0.5 g for 1 s while flying); default off")
     p.add_argument("--truth-log", default=None, help="write ground truth CSV to this path as the flight goes")
@@ -191,11 +194,15 @@ def parse_args(argv: list[str] | None) -> RunOptions:
     sensing = "perfect" if a.noise == "off" else a.sensing
     try:
         loco = LocoParams(anchors=_anchors(a.anchors)) if a.anchors else LocoParams()
+        if a.range_noise_std is not None:
+            if not 0.0 <= a.range_noise_std <= 10.0:
+                raise ValueError(f"--range-noise-std {a.range_noise_std!r} must be 0..10 m")
+            loco = dataclasses.replace(loco, range_noise_std_m=a.range_noise_std)
         commander = CommanderParams(tumble_check=a.tumble_check == "on")
         config = SimConfig(sensing=sensing, start=a.start, start_position_m=_position(a.start_position), loco=loco,
                            commander=commander, floor_z_m=a.floor_z)
     except ValueError as e:
-        raise UsageError(f"{e}; fix --start / --start-position / --floor-z") from None
+        raise UsageError(f"{e}; fix --start / --start-position / --floor-z / --anchors / --range-noise-std") from None
     rates = StreamRates(a.attitude_hz, a.attitude_quaternion_hz, a.position_hz, a.sys_status_hz, 1.0)
     opts = RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log,
                       a.serial, a.baud, a.serial_queue_bytes, a.crtp_udp)

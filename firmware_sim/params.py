@@ -94,7 +94,9 @@ class LocoParams:
 
     anchors: tuple[tuple[float, float, float], ...] = field(default_factory=default_anchors)  # m, world
     range_period_s: float = 0.005  # s: one TWR exchange every 5 ms, anchors polled round-robin
-    range_noise_std_m: float = 0.25  # m: Gaussian noise of one range (= the EKF's 0.25 m; gives ~10 cm 3D RMS)
+    range_noise_std_m: float = 0.15  # m: Gaussian noise of one range (project choice, docs/firmware_sim.md: a
+    # still vehicle's position is within 10 cm of the truth 95 % of the time, the paper's "around 10 cm";
+    # the EKF keeps the firmware's conservative 0.25 m below)
     outlier_prob: float = 0.02  # 1: probability that one range is an outlier
     outlier_min_m: float = 0.5  # m: outliers add a uniform positive bias (multipath) from min ...
     outlier_max_m: float = 3.0  # m: ... to max

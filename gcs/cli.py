@@ -36,7 +36,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
 
     request = FlyRequest(
         mission_path=args.mission, link_url=args.link, out_dir=args.out, seed=args.seed,
-        sensing="perfect" if args.perfect_sensing else "loco", realtime=args.realtime,
+        sensing="perfect" if args.perfect_sensing else "loco", range_noise_std_m=args.range_noise_std,
+        realtime=args.realtime,
         lockstep=args.lockstep, connect_timeout_s=args.connect_timeout, key_file=args.key, unsigned=args.unsigned,
         telemetry=args.telemetry == "on", zenoh_config=args.zenoh_config, zenoh_listen=args.zenoh_listen,
         zenoh_connect=tuple(args.zenoh_connect), dashboard=args.dashboard, rrd=args.rrd,
@@ -180,6 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--out", type=Path, default=None, help="flight folder (default flights/<UTC time>-<mission>)")
     f.add_argument("--seed", type=int, default=0, help="emulator seed (sitl link)")
     f.add_argument("--perfect-sensing", action="store_true", help="emulator without Loco noise (sitl link)")
+    f.add_argument("--range-noise-std", type=float, default=None, metavar="M",
+                   help="emulator Loco range noise std dev in metres (sitl link; default: the emulator's, 0.15)")
     f.add_argument("--realtime", action="store_true", help="run the emulator in real time instead of lockstep")
     f.add_argument("--lockstep", action="store_true", default=None,
                    help="the vehicle at --link is an emulator in lockstep mode")

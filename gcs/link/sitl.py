@@ -40,6 +40,7 @@ class SitlOptions:
     mode: str = "lockstep"  # lockstep | realtime
     step_ms: int = 10  # simulated ms per setpoint in lockstep
     sensing: str = "loco"  # loco | perfect
+    range_noise_std_m: float | None = None  # Loco range noise [m]; None: the emulator's default
     start: str = "floor"  # floor | airborne
     start_position: tuple[float, float, float] = (0.0, 0.0, 1.0)  # world z-up, m
     truth_log: str | None = None  # ground-truth CSV path
@@ -57,6 +58,8 @@ class SitlOptions:
             (isinstance(self.seed, int) and self.seed >= 0, f"seed {self.seed!r} must be an integer >= 0"),
             (len(self.start_position) == 3 and all(math.isfinite(v) for v in self.start_position),
              f"start_position {self.start_position!r} must be three finite numbers X,Y,Z in metres"),
+            (self.range_noise_std_m is None or 0.0 <= self.range_noise_std_m <= 10.0,
+             f"range_noise_std {self.range_noise_std_m!r} must be 0..10 (metres)"),
             (self.ready_timeout_s > 0, f"ready_timeout_s {self.ready_timeout_s!r} must be > 0"),
         )
         for ok, message in checks:
@@ -70,6 +73,8 @@ class SitlOptions:
             try:
                 if key in ("seed", "step_ms"):
                     changes[key] = int(raw)
+                elif key == "range_noise_std":
+                    changes["range_noise_std_m"] = float(raw)
                 elif key == "start_position":
                     vals = tuple(float(v) for v in raw.split(","))
                     if len(vals) != 3:
@@ -79,7 +84,7 @@ class SitlOptions:
                     changes[key] = raw
             except ValueError:
                 raise LinkError(f"link {url!r}: option {key}={raw!r} is not valid (e.g. seed=1, step_ms=10, "
-                                "start_position=0,0,1)") from None
+                                "start_position=0,0,1, range_noise_std=0.25)") from None
         return replace(self, **changes)  # __post_init__ checks the values
 
     def argv(self) -> list[str]:
@@ -92,6 +97,8 @@ class SitlOptions:
         ]
         if self.mode == "lockstep":
             args += ["--step-ms", str(self.step_ms)]
+        if self.range_noise_std_m is not None:
+            args += ["--range-noise-std", repr(self.range_noise_std_m)]
         if self.truth_log is not None:
             args += ["--truth-log", str(self.truth_log)]
         if self.key_file is not None:  # a path, never the key itself: the command line is visible in ps

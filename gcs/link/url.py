@@ -2,7 +2,8 @@
 
 Accepted forms (docs/links.md)::
 
-    sitl[?seed=N&mode=lockstep|realtime&step_ms=MS&sensing=loco|perfect&start=floor|airborne&start_position=X,Y,Z]
+    sitl[?seed=N&mode=lockstep|realtime&step_ms=MS&sensing=loco|perfect&range_noise_std=M
+         &start=floor|airborne&start_position=X,Y,Z]
     udp://HOST:PORT        connect to a vehicle or emulator listening there (alias udpout://)
     udpin://HOST:PORT      bind there, reply to the last sender (PORT 0 = a free port)
     tcp://HOST:PORT        TCP client
@@ -31,7 +32,7 @@ ACCEPTED_FORMS = (
 SCHEME_ALIASES = {"udpout": "udp"}
 NETWORK_SCHEMES = frozenset({"udp", "udpin", "tcp"})
 SCHEMES = frozenset({"sitl", "serial", *NETWORK_SCHEMES})
-SITL_OPTIONS = frozenset({"seed", "mode", "step_ms", "sensing", "start", "start_position"})
+SITL_OPTIONS = frozenset({"seed", "mode", "step_ms", "sensing", "range_noise_std", "start", "start_position"})
 SERIAL_OPTIONS = frozenset({"baud"})
 
 _LABEL = r"[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"

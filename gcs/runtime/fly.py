@@ -46,6 +46,7 @@ class FlyRequest:
     out_dir: Path | None = None  # None: flights/<UTC time>-<mission name>
     seed: int = 0
     sensing: str = "loco"  # sitl only: loco | perfect
+    range_noise_std_m: float | None = None  # sitl only: Loco range noise [m]; None: the emulator's default
     realtime: bool = False  # sitl only: run the emulator in real time instead of lockstep
     lockstep: bool | None = None  # other links: the vehicle is a lockstep emulator
     floor_z_m: float | None = None  # None: the mission's (vehicle.floor_z_m)
@@ -192,6 +193,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     url = request.link_url or mission.link.url
     spec = parse_link_url(url)
     is_sitl = spec.scheme == "sitl"
+    if request.range_noise_std_m is not None and not is_sitl:
+        raise LinkError(f"--range-noise-std sets the emulator's Loco noise; it needs the sitl link, not {url!r}")
     signing, key_for_vehicle = _signing_for(request, mission, is_sitl, tmp)
     lockstep = (not request.realtime) if is_sitl else bool(request.lockstep)
     step_ms = 1000.0 / mission.rate_hz
@@ -215,7 +218,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     if is_sitl:
         sitl = SitlOptions(
             seed=request.seed, mode="lockstep" if lockstep else "realtime", step_ms=round(step_ms),
-            sensing=request.sensing, start=start,
+            sensing=request.sensing, range_noise_std_m=request.range_noise_std_m, start=start,
             start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
             truth_log=str(folder / "truth.csv"),
             extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}"),
@@ -304,6 +307,7 @@ def _summary(mission: Any, url: str, lockstep: bool, request: FlyRequest, is_sit
         "mode": "lockstep" if lockstep else "realtime",
         "seed": request.seed if is_sitl else None,
         "sensing": request.sensing if is_sitl else None,
+        "range_noise_std_m": request.range_noise_std_m if is_sitl else None,
         "start": mission.vehicle.start,
         "exit_reason": outcome.reason,
         "exit_code": outcome.exit_code,

@@ -218,7 +218,8 @@ def behaviour_figures() -> None:
     e_a = np.array(e)
     print(f"Loco still vehicle (default noise {v.loco.params.range_noise_std_m} m, 30 s): error mean "
           f"{np.round(e_a.mean(0), 3).tolist()} m, std {np.round(e_a.std(0), 3).tolist()} m, "
-          f"3D RMS {math.sqrt((e_a ** 2).sum(1).mean()):.3f} m; ranges rejected by the gate "
+          f"3D RMS {math.sqrt((e_a ** 2).sum(1).mean()):.3f} m, 95 % within "
+          f"{np.percentile(np.linalg.norm(e_a, axis=1), 95):.3f} m; ranges rejected by the gate "
           f"{v.loco.rejected}/{v.loco.measured} (outliers injected {v.loco.outliers_injected}); attitude error std "
           f"(roll, pitch, yaw) {np.round(np.array(ea).std(0), 2).tolist()} deg")
 

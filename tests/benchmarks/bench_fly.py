@@ -1,7 +1,8 @@
 """`gcs fly` figures (run by hand: python tests/benchmarks/bench_fly.py [--realtime-only]).
 
 - Lockstep wall time of the whole paper flight, emulator start included (median of 5 runs).
-- IAE (section 5.3, 20 s window) with perfect sensing and with the default Loco noise (seeds 0-4).
+- IAE (section 5.3, 20 s window) with perfect sensing, with the default Loco noise (seeds 0-9) and with
+  the pessimistic range noise 0.25 m (the firmware EKF's own value; seeds 0-4).
 - Real time at 100 Hz: loop jitter median/p99/max and the CPU use of each process.
 """
 
@@ -35,14 +36,16 @@ def main() -> None:
             print(f"lockstep paper flight, wall time incl. emulator start and planning: median {statistics.median(walls):.2f} s"
                   f" (min {min(walls):.2f}, max {max(walls):.2f}) for {s['phases_s']['land'][1]:.1f} s of flight")
             print(f"IAE perfect sensing: {s['iae']:.4f} (truth {s['iae_truth']:.4f})")
-            iae, iae_t = [], []
-            for seed in range(5):
-                _, s = fly(root / f"l{seed}", "--seed", str(seed))
-                iae.append(s["iae"])
-                iae_t.append(s["iae_truth"])
-            print(f"IAE Loco noise, seeds 0-4: estimate median {statistics.median(iae):.4f} "
-                  f"[{min(iae):.4f}, {max(iae):.4f}]; truth median {statistics.median(iae_t):.4f} "
-                  f"[{min(iae_t):.4f}, {max(iae_t):.4f}]")
+            for label, seeds, extra in (("default Loco noise (0.15 m per range)", range(10), ()),
+                                        ("range noise 0.25 m", range(5), ("--range-noise-std", "0.25"))):
+                iae, iae_t = [], []
+                for seed in seeds:
+                    _, s = fly(root / f"l{seed}{len(extra)}", "--seed", str(seed), "--telemetry", "off", *extra)
+                    iae.append(s["iae"])
+                    iae_t.append(s["iae_truth"])
+                print(f"IAE {label}, seeds {seeds[0]}-{seeds[-1]}: truth median {statistics.median(iae_t):.4f} "
+                      f"[{min(iae_t):.4f}, {max(iae_t):.4f}]; estimate median {statistics.median(iae):.4f} "
+                      f"[{min(iae):.4f}, {max(iae):.4f}]")
         w, s = fly(root / "rt", "--realtime", "--perfect-sensing")
         j, cpu = s["loop"]["jitter_ms"], s["timing"]
         print(f"real time 100 Hz: jitter median {j['median']:.3f} ms, p99 {j['p99']:.3f} ms, max {j['max']:.3f} ms, "

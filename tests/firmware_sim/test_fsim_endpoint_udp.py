@@ -106,7 +106,7 @@ def test_parameters(lockstep):
     assert count == len(values) == 28
     assert values["RATE_RLL_KD"] == pytest.approx(2.5)
     assert values["ATT_YAW_KD"] == pytest.approx(0.35)
-    assert values["LOCO_RNG_STD"] == pytest.approx(0.25)
+    assert values["LOCO_RNG_STD"] == pytest.approx(0.15)  # the default range noise
     assert values["IMU_GYRO_STD"] == pytest.approx(0.3)
     c.mav.param_set_send(1, 1, b"RATE_RLL_KP", 200.0, ML.MAV_PARAM_TYPE_REAL32)
     m = c.wait("PARAM_VALUE")
@@ -115,6 +115,25 @@ def test_parameters(lockstep):
     assert c.wait("PARAM_VALUE").param_value == 200.0
     c.mav.param_request_read_send(1, 1, b"RATE_RLL_KP", -1)
     assert c.wait("PARAM_VALUE").param_value == 200.0
+
+
+def test_range_noise_option_sets_the_loco_noise_parameter():
+    sim = Sim("--listen", "udpin:127.0.0.1:0", "--range-noise-std", "0.3")
+    c = Client(sim.port)
+    try:
+        c.hello()
+        c.mav.param_request_read_send(1, 1, b"LOCO_RNG_STD", -1)
+        assert c.wait("PARAM_VALUE").param_value == pytest.approx(0.3)
+    finally:
+        c.close()
+        assert sim.stop() == 0
+
+
+def test_bad_range_noise_option_is_one_line_and_exit_2():
+    proc = subprocess.run([CLI, "--range-noise-std", "-0.1"], capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2
+    assert "--range-noise-std -0.1 must be 0..10 m" in proc.stderr
+    assert "Traceback" not in proc.stderr
 
 
 def test_sigusr1_mutes_and_unmutes_telemetry_in_realtime():

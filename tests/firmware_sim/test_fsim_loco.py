@@ -81,12 +81,18 @@ def test_gate_rejects_outliers_4_sigma_from_history():
 
 
 def test_still_vehicle_precision_matches_default_configuration():
-    e = still_errors()
-    rms3d = math.sqrt((e**2).sum(axis=1).mean())
-    # Default: 0.25 m range noise, 6 anchors, 200 ranges/s -> about 10 cm (the paper's Loco precision).
-    assert 0.06 < rms3d < 0.15
-    assert np.all(np.abs(e.mean(axis=0)) < 0.06)
-    assert np.all(e.std(axis=0) > 0.02)
+    e = still_errors(seconds=30.0)
+    norm = np.linalg.norm(e, axis=1)
+    r95 = float(np.percentile(norm, 95))
+    rms3d = math.sqrt((norm**2).mean())
+    # Default: 0.15 m range noise (the EKF assumes 0.25 m), 6 anchors, 200 ranges/s: 95 % of the
+    # reported positions within about 10 cm of the truth (the paper's "around 10 cm"), 3D RMS about 6 cm.
+    assert LocoParams().range_noise_std_m == 0.15
+    assert LocoParams().ekf_range_std_m == 0.25
+    assert 0.08 < r95 < 0.125
+    assert 0.04 < rms3d < 0.08
+    assert np.all(np.abs(e.mean(axis=0)) < 0.04)
+    assert np.all(e.std(axis=0) > 0.015)
 
 
 def test_precision_scales_with_the_configured_range_noise():

@@ -19,7 +19,7 @@ def test_names_fit_mavlink_and_defaults_are_the_stock_values():
     assert t.get("ATT_RLL_KP") == g.roll.kp == 6.0
     assert t.get("RATE_PIT_KD") == g.pitch_rate.kd == 2.5
     assert t.get("RATE_YAW_ILIM") == g.yaw_rate.i_limit == 166.7
-    assert t.get("LOCO_RNG_STD") == 0.25
+    assert t.get("LOCO_RNG_STD") == 0.15  # the project default (docs/firmware_sim.md, "Loco precision")
     assert t.get("IMU_ACC_STD") == 0.05
 
 

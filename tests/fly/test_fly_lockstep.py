@@ -38,10 +38,42 @@ def test_paper_mission_with_loco_noise_stays_within_bounds(paper_loco):
     g = s["guarantees"]
     assert g["within_eps_c"]
     assert g["within_thrust_limit"]
-    # A regression bound, not the target: over seeds 0-4 the truth IAE spreads 1.4-2.1 (bench_fly.py);
-    # the paper's figures are 1.62 (simulation) and 3.84 (experiment, Loco).
-    assert s["iae_truth"] <= 2.5
-    assert s["iae"] <= 3.84
+    assert s["sensing"] == "loco"
+    assert s["iae_truth"] <= 1.62
+    assert s["iae"] <= 3.84  # the paper's real flight with Loco
+
+
+def test_loco_noise_iae_meets_the_papers_simulated_figure(tmp_path):
+    """Section 5.3 IAE over seeds 0-9 with the default Loco noise: median <= 1.62 (the paper's simulation).
+
+    Lockstep flights are deterministic for a seed, so this cannot flake. iae_truth is the section 5.3
+    integral of the vehicle's true position; iae is the one the ground station computes from the
+    vehicle's estimate (it carries the estimate's own noise, about 0.25 m s more).
+    """
+    seeds = range(10)
+    procs: dict[int, subprocess.Popen] = {}
+    results = {}
+    for seed in seeds:  # two at a time: one per core
+        procs[seed] = subprocess.Popen(
+            [sys.executable, "-m", "gcs.cli", "fly", "missions/paper.yaml", "--out", str(tmp_path / str(seed)),
+             "--seed", str(seed), "--telemetry", "off"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        )
+        if len(procs) == 2 or seed == seeds[-1]:
+            for k, p in procs.items():
+                _, err = p.communicate(timeout=120)
+                assert p.returncode == 0, err
+                results[k] = summary(tmp_path / str(k))
+            procs.clear()
+    truth = sorted(r["iae_truth"] for r in results.values())
+    est = sorted(r["iae"] for r in results.values())
+    print(f"IAE seeds 0-9: truth median {np.median(truth):.4f} max {truth[-1]:.4f}; "
+          f"estimate median {np.median(est):.4f} max {est[-1]:.4f}")
+    assert all(r["guarantees"]["within_eps_c"] and r["guarantees"]["within_thrust_limit"] for r in results.values())
+    assert np.median(truth) <= 1.62
+    assert truth[-1] <= 1.62  # every seed (measured: 1.06-1.57)
+    assert np.median(est) <= 1.62
+    assert est[-1] <= 2.0
 
 
 def test_tlog_is_read_by_mavlogdump_and_matches_the_summary(paper_perfect):

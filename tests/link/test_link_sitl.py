@@ -83,6 +83,18 @@ def test_sitl_url_options_reach_the_emulator():
     assert p_W == pytest.approx((0.5, -0.25, 1.5), abs=1e-3)
 
 
+def test_range_noise_option_reaches_the_emulator_command_line():
+    opts = SitlOptions().with_url_options({"range_noise_std": "0.3"})
+    assert opts.range_noise_std_m == 0.3
+    argv = opts.argv()
+    assert argv[argv.index("--range-noise-std") + 1] == "0.3"
+    assert "--range-noise-std" not in SitlOptions().argv()  # default: the emulator's own
+    with pytest.raises(LinkError, match=r"range_noise_std -1.0 must be 0..10"):
+        SitlOptions(range_noise_std_m=-1.0)
+    with pytest.raises(LinkError, match=r"option range_noise_std='x' is not valid"):
+        open_link("sitl?range_noise_std=x")
+
+
 def test_sitl_options_are_checked():
     with pytest.raises(LinkError, match="mode 'fast' must be one of lockstep, realtime"):
         open_link("sitl?mode=fast")
