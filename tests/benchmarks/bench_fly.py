@@ -33,7 +33,8 @@ def main() -> None:
             for i in range(5):
                 w, s = fly(root / f"p{i}", "--perfect-sensing")
                 walls.append(w)
-            print(f"lockstep paper flight, wall time incl. emulator start and planning: median {statistics.median(walls):.2f} s"
+            print("lockstep paper flight, wall time incl. emulator start and planning: "
+                  f"median {statistics.median(walls):.2f} s"
                   f" (min {min(walls):.2f}, max {max(walls):.2f}) for {s['phases_s']['land'][1]:.1f} s of flight")
             print(f"IAE perfect sensing: {s['iae']:.4f} (truth {s['iae_truth']:.4f})")
             for label, seeds, extra in (("default Loco noise (0.15 m per range)", range(10), ()),
@@ -50,7 +51,8 @@ def main() -> None:
         j, cpu = s["loop"]["jitter_ms"], s["timing"]
         print(f"real time 100 Hz: jitter median {j['median']:.3f} ms, p99 {j['p99']:.3f} ms, max {j['max']:.3f} ms, "
               f"overruns {s['loop']['overruns']}; wall {w:.1f} s")
-        print(f"CPU: ground station {cpu['cpu_ground_station_s']:.2f} s ({100 * cpu['cpu_ground_station_s'] / w:.0f}%), "
+        gs = cpu["cpu_ground_station_s"]
+        print(f"CPU: ground station {gs:.2f} s ({100 * gs / w:.0f}%), "
               f"emulator {cpu['cpu_emulator_s']:.2f} s ({100 * cpu['cpu_emulator_s'] / w:.0f}%) over {w:.1f} s")
 
 

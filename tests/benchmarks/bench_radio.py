@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import os
 import select
-import signal
 import socket
 import statistics
 import subprocess
@@ -35,27 +34,13 @@ sys.path.insert(0, str(ROOT))
 
 from protocols.mavlink_dialect import new_codec  # noqa: E402
 from protocols.setpoint import encode_attitude_target  # noqa: E402
+from tests.processes import start_ready, stop  # noqa: E402
 
 THRUST0 = 30000  # unique thrust16 per setpoint: THRUST0 + i (all valid, none locked out after the first 0)
 
 
-def _start(args: list[str]) -> tuple[subprocess.Popen, str]:
-    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    line = proc.stdout.readline().split()
-    if not line or line[0] != "READY":
-        proc.kill()
-        raise SystemExit(f"no READY from {args[:4]}: {line}")
-    return proc, line[2]
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+def _start_quiet(argv: list[str]) -> tuple[subprocess.Popen, str]:
+    return start_ready(argv, stderr=subprocess.DEVNULL)
 
 
 class _Udp:
@@ -164,20 +149,20 @@ def run_once(kind: str, rate_hz: float, seconds: float, baud: int = 0) -> dict[s
         procs: list[subprocess.Popen] = []
         try:
             if kind == "udp":
-                emu, where = _start([*base, "--mode", "realtime", "--listen", "udpin:127.0.0.1:0",
+                emu, where = _start_quiet([*base, "--mode", "realtime", "--listen", "udpin:127.0.0.1:0",
                                      "--attitude-hz", str(rate_hz), "--position-hz", str(rate_hz)])
                 procs.append(emu)
                 port: _Udp | _Pty = _Udp(where)
             elif kind == "serial":
-                emu, where = _start([*base, "--mode", "realtime", "--serial", "pty", "--baud", str(baud),
+                emu, where = _start_quiet([*base, "--mode", "realtime", "--serial", "pty", "--baud", str(baud),
                                      "--attitude-hz", str(rate_hz), "--position-hz", str(rate_hz),
                                      "--attitude-quaternion-hz", "0"])
                 procs.append(emu)
                 port = _Pty(where)
             else:
-                emu, where = _start([*base, "--crtp-udp", "127.0.0.1:0"])
+                emu, where = _start_quiet([*base, "--crtp-udp", "127.0.0.1:0"])
                 procs.append(emu)
-                br, url = _start([py, "-m", "gcs.cli", "bridge", "crazyradio", "--uri", f"udp://{where}",
+                br, url = _start_quiet([py, "-m", "gcs.cli", "bridge", "crazyradio", "--uri", f"udp://{where}",
                                   "--listen", "udpin://127.0.0.1:0"])
                 procs.append(br)
                 port = _Udp(url)
@@ -187,7 +172,7 @@ def run_once(kind: str, rate_hz: float, seconds: float, baud: int = 0) -> dict[s
                 port.close()
         finally:
             for p in reversed(procs):
-                _stop(p)
+                stop(p)
         got = _arrivals(splog)
     lat = sorted((got[k] - t) * 1000.0 for k, t in sent.items() if k in got)
     return {

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 from protocols.signing import write_key_file
+from tests.processes import stop
 
 
 def make_key(folder: Path, name: str = "flight.key") -> Path:
@@ -19,26 +19,9 @@ def make_key(folder: Path, name: str = "flight.key") -> Path:
     return path
 
 
-def start_emulator(*args: str, port: int = 0) -> tuple[subprocess.Popen, int]:
-    """firmware_sim on 127.0.0.1:port (0 = free); returns (process, port) after its READY line."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "firmware_sim", "--listen", f"udpin:127.0.0.1:{port}", *args],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    line = proc.stdout.readline().split()
-    assert line[:2] == ["READY", "udp"], (line, proc.stderr.read() if proc.poll() is not None else "")
-    return proc, int(line[2].rsplit(":", 1)[1])
-
-
 def stop_emulator(proc: subprocess.Popen) -> dict | None:
     """SIGTERM (SIGKILL after 5 s); returns the emulator's STATS line (with a key), else None."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    stop(proc)
     out = proc.stdout.read() if proc.stdout else ""
     for line in out.splitlines():
         if line.startswith("STATS "):

@@ -130,7 +130,7 @@ def test_range_noise_option_sets_the_loco_noise_parameter():
 
 
 def test_bad_range_noise_option_is_one_line_and_exit_2():
-    proc = subprocess.run([CLI, "--range-noise-std", "-0.1"], capture_output=True, text=True, timeout=30)
+    proc = subprocess.run([CLI, "--range-noise-std", "-0.1"], capture_output=True, text=True, timeout=30, check=False)
     assert proc.returncode == 2
     assert "--range-noise-std -0.1 must be 0..10 m" in proc.stderr
     assert "Traceback" not in proc.stderr

@@ -15,26 +15,8 @@ import pytest
 
 from protocols.mavlink_dialect import new_codec
 from tests.fly.conftest import run_fly, summary
-
-
-def start_emulator(*args: str) -> tuple[subprocess.Popen, int]:
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "firmware_sim", "--listen", "udpin:127.0.0.1:0", *args],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    line = proc.stdout.readline().split()
-    assert line[:2] == ["READY", "udp"], line
-    return proc, int(line[2].rsplit(":", 1)[1])
-
-
-def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+from tests.processes import start_emulator_udp as start_emulator
+from tests.processes import stop
 
 
 def test_telemetry_loss_mid_flight_triggers_the_failsafe(tmp_path):

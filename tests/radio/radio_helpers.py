@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import json
 import re
-import signal
 import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.processes import ROOT
 
 
 def mission_at(rate_hz: int, out: Path) -> Path:
@@ -20,27 +19,6 @@ def mission_at(rate_hz: int, out: Path) -> Path:
     path = out / f"paper-{rate_hz}hz.yaml"
     path.write_text(new)
     return path
-
-
-def start_emulator(*args: str) -> tuple[subprocess.Popen, str]:
-    """Start firmware_sim with args; returns (process, the READY line's address)."""
-    proc = subprocess.Popen([sys.executable, "-m", "firmware_sim", *args], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    line = proc.stdout.readline().split()
-    assert line[:1] == ["READY"], (line, proc.stderr.read() if proc.poll() is not None else "")
-    return proc, line[2]
-
-
-def stop(proc: subprocess.Popen) -> int:
-    """SIGTERM, then SIGKILL after 5 s; the exit code."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
 
 
 def fly(mission: Path, out: Path, link: str, timeout: float = 90.0) -> subprocess.CompletedProcess:

@@ -19,7 +19,8 @@ from gcs.errors import LinkError
 from protocols.mavlink_dialect import new_codec
 from protocols.setpoint import encode_attitude_target
 from protocols.thrust import ThrustCurve
-from tests.radio.radio_helpers import PAPER_START, ROOT, fly, start_emulator, stop, summary
+from tests.processes import start_emulator, stop
+from tests.radio.radio_helpers import PAPER_START, ROOT, fly, summary
 
 HOVER16 = ThrustCurve().hover_thrust16
 

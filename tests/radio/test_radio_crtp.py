@@ -22,7 +22,7 @@ from firmware_sim.params import SimConfig
 from firmware_sim.vehicle import Vehicle
 from protocols import crtp
 from protocols.setpoint import FirmwareSetpoint, decode_attitude_target, encode_attitude_target
-from tests.radio.radio_helpers import start_emulator, stop
+from tests.processes import start_emulator, stop
 
 
 class _CapturingCf:

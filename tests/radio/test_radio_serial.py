@@ -21,7 +21,8 @@ from gcs.link.budget import (
     highest_rate_that_fits,
 )
 from protocols.mavlink_dialect import new_codec
-from tests.radio.radio_helpers import PAPER_START, ROOT, events, fly, mission_at, start_emulator, stop, summary
+from tests.processes import start_emulator, stop
+from tests.radio.radio_helpers import PAPER_START, ROOT, events, fly, mission_at, summary
 
 
 class FakeClock:

@@ -1,0 +1,51 @@
+"""Start and stop the processes end-to-end tests and benchmarks drive: firmware_sim, the bridge.
+
+Each prints one ``READY <kind> <address>`` line on stdout once it listens; ``start_ready`` waits for it.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def start_ready(argv: list[str], stderr: int = subprocess.PIPE) -> tuple[subprocess.Popen, str]:
+    """Run argv in the project root; returns (process, the READY line's address) once it is ready.
+
+    A process that exits or prints anything else first fails the caller with its line and stderr.
+    """
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=stderr, text=True)
+    line = proc.stdout.readline().split()
+    if line[:1] != ["READY"] or len(line) < 3:
+        proc.kill()
+        proc.wait()
+        err = proc.stderr.read() if proc.stderr else ""
+        raise AssertionError(f"no READY line from {' '.join(argv[:4])}: {line} {err}")
+    return proc, line[2]
+
+
+def start_emulator(*args: str) -> tuple[subprocess.Popen, str]:
+    """firmware_sim with args; returns (process, the READY line's address: HOST:PORT or a device)."""
+    return start_ready([sys.executable, "-m", "firmware_sim", *args])
+
+
+def start_emulator_udp(*args: str, port: int = 0) -> tuple[subprocess.Popen, int]:
+    """firmware_sim speaking MAVLink on udpin 127.0.0.1:port (0 = a free one); returns (process, port)."""
+    proc, where = start_emulator("--listen", f"udpin:127.0.0.1:{port}", *args)
+    return proc, int(where.rsplit(":", 1)[1])
+
+
+def stop(proc: subprocess.Popen) -> int:
+    """SIGTERM, then SIGKILL after 5 s; the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
