@@ -198,6 +198,22 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     signing, key_for_vehicle = _signing_for(request, mission, is_sitl, tmp)
     lockstep = (not request.realtime) if is_sitl else bool(request.lockstep)
     step_ms = 1000.0 / mission.rate_hz
+    floor_z = mission.vehicle.floor_z_m if request.floor_z_m is None else request.floor_z_m
+    first = mission.waypoints_W[0]
+    start = mission.vehicle.start
+    sitl = None
+    if is_sitl:
+        sitl = SitlOptions(
+            seed=request.seed, mode="lockstep" if lockstep else "realtime", step_ms=max(1, round(step_ms)),
+            sensing=request.sensing, range_noise_std_m=request.range_noise_std_m, start=start,
+            start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
+            extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}"),
+            key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
+        ).with_url_options(spec.options, url)
+        lockstep = sitl.mode == "lockstep"  # the URL's options override the program's (docs/links.md)
+        if lockstep and sitl.step_ms != round(step_ms):
+            raise LinkError(f"link {url!r}: step_ms={sitl.step_ms} contradicts tracker.rate_hz = {mission.rate_hz:g} "
+                            f"(one setpoint every {step_ms:g} ms); drop step_ms from the URL")
     if lockstep and abs(step_ms - round(step_ms)) > 1e-9:
         raise MissionError(f"{mission.source}: tracker.rate_hz = {mission.rate_hz:g} gives a lockstep step of "
                            f"{step_ms:g} ms; use a rate that divides 1000 (e.g. 50, 100, 200)")
@@ -211,19 +227,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     except OSError as exc:
         raise GcsError(f"cannot create the flight folder {folder}: {exc.strerror}; choose --out") from None
     write_plan(result, folder / "plan.json")
-    floor_z = mission.vehicle.floor_z_m if request.floor_z_m is None else request.floor_z_m
-    first = mission.waypoints_W[0]
-    start = mission.vehicle.start
-    sitl = None
-    if is_sitl:
-        sitl = SitlOptions(
-            seed=request.seed, mode="lockstep" if lockstep else "realtime", step_ms=round(step_ms),
-            sensing=request.sensing, range_noise_std_m=request.range_noise_std_m, start=start,
-            start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
-            truth_log=str(folder / "truth.csv"),
-            extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}"),
-            key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
-        ).with_url_options(spec.options, url)
+    if sitl is not None:
+        sitl = dataclasses.replace(sitl, truth_log=str(folder / "truth.csv"))
     design = result.design
     tracker = Tracker(design, ThrustCurve(mission.vehicle.mass_kg), yaw_rate_r=mission.yaw_rate_r)
     reference = FlightReference(result.plan, mission.hover_s)
@@ -264,7 +269,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         def checkpoint(t_s: float) -> None:
             snap = Outcome(exit_code=1, reason=f"in flight (record written at flight time {t_s:.2f} s)")
             _write_json(folder / "summary.json", _summary(
-                mission, url, lockstep, request, False, snap, figures, runner, link, result,
+                mission, url, lockstep, sitl, False, snap, figures, runner, link, result,
                 time.monotonic() - wall_start, folder))
             _write_events(folder, runner)  # a killed ground station still leaves its events up to here
 
@@ -282,7 +287,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         if link is not None:
             link.close()
         sink_stats = {name: dataclasses.asdict(st) for name, st in sinks.close().items()}
-        summary = _summary(mission, url, lockstep, request, sitl is not None, outcome, figures, runner, link,
+        summary = _summary(mission, url, lockstep, sitl, sitl is not None, outcome, figures, runner, link,
                            result, time.monotonic() - wall_start, folder)
         summary["telemetry"] = {"sinks": sink_stats}
         _write_json(folder / "summary.json", summary)
@@ -297,17 +302,19 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     return outcome.exit_code
 
 
-def _summary(mission: Any, url: str, lockstep: bool, request: FlyRequest, is_sitl: bool, outcome: Outcome,
+def _summary(mission: Any, url: str, lockstep: bool, sitl: Any, with_truth: bool, outcome: Outcome,
              figures: FlightFigures, runner: FlightRunner | None, link: Any, result: Any, wall_s: float,
              folder: Path) -> dict[str, Any]:
+    """summary.json (docs/flight-record.md). sitl: the emulator's options (None for other links);
+    with_truth: also integrate the IAE against truth.csv (the final summary, not the checkpoints)."""
     data: dict[str, Any] = {
         "summary_version": SUMMARY_VERSION,
         "mission": mission.name,
         "link": url,
         "mode": "lockstep" if lockstep else "realtime",
-        "seed": request.seed if is_sitl else None,
-        "sensing": request.sensing if is_sitl else None,
-        "range_noise_std_m": request.range_noise_std_m if is_sitl else None,
+        "seed": sitl.seed if sitl else None,
+        "sensing": sitl.sensing if sitl else None,
+        "range_noise_std_m": sitl.range_noise_std_m if sitl else None,
         "start": mission.vehicle.start,
         "exit_reason": outcome.reason,
         "exit_code": outcome.exit_code,
@@ -316,7 +323,7 @@ def _summary(mission: Any, url: str, lockstep: bool, request: FlyRequest, is_sit
     }
     truth = folder / "truth.csv"
     data["iae_truth"] = None
-    if is_sitl and truth.exists() and figures.iae_ticks:
+    if with_truth and truth.exists() and figures.iae_ticks:
         with contextlib.suppress(ValueError, IndexError):
             rows = np.loadtxt(truth, delimiter=",", skiprows=1, ndmin=2)
             if len(rows):

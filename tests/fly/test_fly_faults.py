@@ -102,6 +102,9 @@ def test_killed_ground_station_lets_the_watchdog_level_out_then_lock(tmp_path):
         ("udp://127.0.0.1", "port"),
         ("bogus://x", "bogus"),
         ("serial:///dev/does-not-exist?baud=57600", "/dev/does-not-exist"),
+        # a lockstep step other than the tracker's period would fly a wrong-time flight: refused
+        ("sitl?step_ms=20", "step_ms=20 contradicts tracker.rate_hz = 100"),
+        ("sitl?range_noise_std=-1", "range_noise_std -1.0 must be 0..10"),
     ],
 )
 def test_bad_links_fail_with_one_clear_line_within_the_timeout(tmp_path, url, needle):

@@ -76,6 +76,17 @@ def test_loco_noise_iae_meets_the_papers_simulated_figure(tmp_path):
     assert est[-1] <= 2.0
 
 
+def test_sitl_url_options_are_what_the_summary_records(tmp_path):
+    """The URL's emulator options override the command line's, and the summary says what was flown."""
+    out = tmp_path / "f"
+    proc = run_fly("missions/paper.yaml", out, "--seed", "1", "--telemetry", "off",
+                   "--link", "sitl?seed=4&sensing=perfect&range_noise_std=0.3")
+    assert proc.returncode == 0, proc.stderr
+    s = summary(out)
+    assert (s["seed"], s["sensing"], s["range_noise_std_m"], s["mode"]) == (4, "perfect", 0.3, "lockstep")
+    assert s["iae"] <= 0.35  # perfect sensing really reached the emulator
+
+
 def test_tlog_is_read_by_mavlogdump_and_matches_the_summary(paper_perfect):
     _, out = paper_perfect
     s = summary(out)
