@@ -29,7 +29,7 @@ from gcs.dashboard.series import (
 from gcs.dashboard.target import ConnectGrpc, DashboardTarget, LoopbackServer, SaveRrd, ServeWeb, SpawnViewer
 from gcs.runtime.sample import LinkSample
 from gcs.telemetry.sink import QueuedSink
-from gcs.telemetry.worker import BackgroundWorker, SinkStats
+from gcs.telemetry.worker import BackgroundWorker
 from protocols.bus import FlightDescription, check_vehicle_id, finite_or_nan
 from protocols.frames import euler_zyx_to_quat_wxyz
 
@@ -105,10 +105,6 @@ class RerunDashboard(QueuedSink):
         self._worker.submit(("flight", flight))
 
     publish_flight = set_flight
-
-    def stats(self) -> SinkStats:
-        """Queue counters (drops, errors)."""
-        return self._worker.stats()
 
     def close(self) -> None:
         """Flush everything queued, then disconnect (the .rrd file is complete after this); idempotent."""

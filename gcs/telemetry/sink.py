@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any, Protocol, runtime_checkable
 
 from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
+from gcs.telemetry.worker import SinkStats
 
 
 @runtime_checkable
@@ -45,6 +46,10 @@ class QueuedSink:
     def publish_link(self, link: LinkSample) -> None:
         """Queue one link sample."""
         self._worker.submit(("link", link))
+
+    def stats(self) -> SinkStats:
+        """The worker's queue counters (submitted, handled, dropped, errors)."""
+        return self._worker.stats()
 
 
 class NullSink:

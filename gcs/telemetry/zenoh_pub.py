@@ -16,7 +16,7 @@ from typing import Any
 
 from gcs.telemetry.config import TelemetryConfig
 from gcs.telemetry.sink import QueuedSink
-from gcs.telemetry.worker import BackgroundWorker, SinkStats
+from gcs.telemetry.worker import BackgroundWorker
 from protocols import bus
 
 
@@ -85,10 +85,6 @@ class ZenohPublisher(QueuedSink):
     def flush(self, timeout_s: float = 10.0) -> bool:
         """Wait until everything queued so far has been put on the bus."""
         return self._worker.wait_idle(timeout_s)
-
-    def stats(self) -> SinkStats:
-        """Submitted / published / dropped counters."""
-        return self._worker.stats()
 
     def close(self) -> None:
         """Drain the queue (bounded), undeclare everything and close the session; idempotent."""
