@@ -94,7 +94,7 @@ def cmd_bridge_crazyradio(args: argparse.Namespace) -> int:
 
     options = BridgeOptions(uri=args.uri, listen=args.listen, log_period_ms=args.log_period_ms,
                             link_timeout_s=args.link_timeout, connect_timeout_s=args.connect_timeout,
-                            cache_dir=args.cache_dir)
+                            cache_dir=args.cache_dir, reconnect_period_s=args.reconnect_period)
     return bridge_main(options, progress=lambda line: print(line, flush=True))
 
 
@@ -109,6 +109,8 @@ def _add_bridge_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--link-timeout", type=float, default=0.5, help="s without log data before the link is lost")
     c.add_argument("--connect-timeout", type=float, default=10.0, help="s for cflib to connect (default 10)")
     c.add_argument("--cache-dir", default=None, help="cflib's TOC cache folder (faster reconnects)")
+    c.add_argument("--reconnect-period", type=float, default=1.0,
+                   help="s between attempts to reopen a radio link cflib reported lost (default 1)")
     c.set_defaults(func=cmd_bridge_crazyradio)
 
 

@@ -16,6 +16,10 @@ repeats a setpoint, so the Crazyflie's own watchdog sees a silent ground station
 Link loss: no log packet for ``link_timeout_s`` (or cflib reporting the link lost) -> HEARTBEAT
 system_status CRITICAL (the firmware's watchdog levels out without setpoints) and a STATUSTEXT; lost for
 more than ``LOCK_AFTER_S`` while thrust was commanded -> EMERGENCY (the firmware has locked by then).
+Once cflib has closed a lost link, the bridge opens it again every ``reconnect_period_s`` on its own
+thread (HEARTBEATs go on meanwhile) and says "crazyradio link restored" when log data flows again. A link
+cflib still holds open is never torn down: closing it would send a zero setpoint, which would cut the
+motors of a vehicle that may still be descending under the ground station's failsafe.
 """
 
 from __future__ import annotations
@@ -53,6 +57,7 @@ class BridgeOptions:
     link_timeout_s: float = 0.5  # s without a log packet -> link lost
     connect_timeout_s: float = 10.0  # s for cflib to connect (TOCs downloaded)
     cache_dir: str | None = None  # cflib's TOC cache (read/write); None = no cache
+    reconnect_period_s: float = 1.0  # s between attempts to reopen a link cflib reported lost
     sysid: int = 1
     compid: int = 1
 
@@ -61,6 +66,8 @@ class BridgeOptions:
             raise LinkError(f"log period {self.log_period_ms} ms must be a multiple of 10 in 10..2540 (CRTP units)")
         if not self.link_timeout_s > 0:
             raise LinkError(f"link timeout {self.link_timeout_s!r} s must be > 0")
+        if not self.reconnect_period_s > 0:
+            raise LinkError(f"reconnect period {self.reconnect_period_s!r} s must be > 0")
 
 
 @dataclass
@@ -75,6 +82,9 @@ class BridgeStats:
     attitude_packets: int = 0
     link_losses: int = 0
     link_restored: int = 0
+    reconnects: int = 0  # links reopened after cflib reported them lost
+    reconnect_failures: int = 0  # attempts that did not connect (the last reason in last_reconnect_error)
+    last_reconnect_error: str | None = None
     timesync_answers: int = 0
     gcs_heartbeats: int = 0  # HEARTBEATs from the ground station (the other direction of "heartbeats both ways")
     log_errors: list[str] = field(default_factory=list)
@@ -118,10 +128,13 @@ class CrazyradioBridge:
         self._cflib_lost: str | None = None
         self._time_ms = 0  # vehicle time (log timestamps, 24 bits unwrapped)
         self._last_ts24: int | None = None
+        self._resync = False
         self._vbat_v = float("nan")
         self._thrust16 = 0  # last thrust forwarded
         self._next_hb = 0.0
         self._next_status = 0.0
+        self._reconnecting: threading.Thread | None = None
+        self._next_reconnect = 0.0
 
     # ---- MAVLink out ------------------------------------------------------------------------------
     def _write(self, buf: bytes) -> None:
@@ -152,10 +165,13 @@ class CrazyradioBridge:
 
     # ---- CRTP in (cflib's thread) -----------------------------------------------------------------
     def _stamp(self, ts24: int) -> int:
-        if self._last_ts24 is not None:
-            self._time_ms += (ts24 - self._last_ts24) & 0xFFFFFF
-        else:
+        """Vehicle time [ms] of a log packet: the 24-bit log timestamp unwrapped; after a reconnection a
+        timestamp behind the last one is a reboot (its time goes back, and the ground station sees it)."""
+        if self._last_ts24 is None or (self._resync and ts24 < self._last_ts24):
             self._time_ms = ts24
+        else:
+            self._time_ms += (ts24 - self._last_ts24) & 0xFFFFFF
+        self._resync = False
         self._last_ts24 = ts24
         return self._time_ms
 
@@ -232,6 +248,8 @@ class CrazyradioBridge:
         """Open the cflib link (TOCs downloaded) and start the two log blocks; LinkError on failure."""
         from cflib.crazyflie.log import LogConfig
 
+        self._resync = True  # a Crazyflie that rebooted while the link was down starts its log clock again
+
         cf = self._factory() if self._factory else _default_crazyflie(self.opt.cache_dir)
         done = threading.Event()
         failure: list[str] = []
@@ -240,7 +258,7 @@ class CrazyradioBridge:
         cf.connection_lost.add_callback(self._on_connection_lost)
         cf.open_link(self.opt.uri)
         if not done.wait(self.opt.connect_timeout_s) or failure:
-            cf.close_link()
+            _close_quietly(cf)
             why = (failure[0].splitlines()[0] if failure and failure[0] else
                    f"no Crazyflie answered within {self.opt.connect_timeout_s:g} s")
             raise LinkError(f"crazyradio {self.opt.uri}: {why}; is it on, and the URI (channel, rate, address) right?")
@@ -253,7 +271,8 @@ class CrazyradioBridge:
             try:
                 cf.log.add_config(conf)
             except (KeyError, AttributeError) as e:
-                cf.close_link()
+                self.cf = None
+                _close_quietly(cf)
                 raise LinkError(f"crazyradio {self.opt.uri}: cannot log {name} ({e}); is it a Crazyflie 2.x "
                                 "with a Loco deck and the Kalman estimator?") from None
             conf.data_received_cb.add_callback(cb)
@@ -261,8 +280,32 @@ class CrazyradioBridge:
             conf.start()
         self._last_log_s = self.wall()
 
+    def _reconnect(self) -> None:
+        """Reopen a link cflib reported lost (on its own thread); the next attempt is due a period later."""
+        try:
+            old, self.cf = self.cf, None  # setpoints are dropped, not queued, until the link is back
+            if old is not None:
+                _close_quietly(old)
+            self._cflib_lost = None
+            try:
+                self.connect()
+            except LinkError as e:
+                self._cflib_lost = "reconnecting"
+                self.stats.reconnect_failures += 1
+                self.stats.last_reconnect_error = str(e)
+            else:
+                self.stats.reconnects += 1
+                self._last_log_s = -math.inf  # "restored" once log data flows, not when the link opens
+        finally:
+            self._next_reconnect = self.wall() + self.opt.reconnect_period_s
+            self._reconnecting = None
+
     def service(self, now: float) -> None:
-        """Heartbeat and SYS_STATUS when due; link loss and recovery."""
+        """Heartbeat and SYS_STATUS when due; link loss, reconnection and recovery."""
+        if (self._cflib_lost is not None and self._reconnecting is None and not self.stop
+                and now >= self._next_reconnect):
+            self._reconnecting = threading.Thread(target=self._reconnect, name="crazyradio-reconnect", daemon=True)
+            self._reconnecting.start()
         lost = self._cflib_lost is not None or now - self._last_log_s > self.opt.link_timeout_s
         if lost and not self._lost:
             self._lost, self._lost_since = True, now
@@ -298,10 +341,23 @@ class CrazyradioBridge:
 
     def close(self) -> None:
         """Close the Crazyflie link and the socket (idempotent)."""
+        self.stop = True
+        pending = self._reconnecting
+        if pending is not None:
+            pending.join(self.opt.connect_timeout_s + 1.0)
         cf, self.cf = self.cf, None
         if cf is not None:
             cf.close_link()  # cflib sends send_setpoint(0, 0, 0, 0) before closing
         self.transport.close()
+
+
+def _close_quietly(cf: Any) -> None:
+    """Close a cflib link without cflib's closing zero setpoint (Crazyflie.close_link sends one while
+    cf.link is set): a link being replaced or that never answered must not command motors off."""
+    link, cf.link = getattr(cf, "link", None), None
+    if link is not None:
+        link.close()
+    cf.close_link()
 
 
 class _Sink:

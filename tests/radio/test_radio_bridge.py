@@ -4,6 +4,7 @@ flying the paper mission through the bridge (real time)."""
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 import socket
@@ -19,21 +20,15 @@ from gcs.errors import LinkError
 from protocols.mavlink_dialect import new_codec
 from protocols.setpoint import encode_attitude_target
 from protocols.thrust import ThrustCurve
-from tests.processes import start_emulator, stop
+from tests.processes import start_emulator, start_ready, stop
 from tests.radio.radio_helpers import PAPER_START, ROOT, fly, summary
 
 HOVER16 = ThrustCurve().hover_thrust16
 
 
 def start_bridge(crtp_where: str, *extra: str) -> tuple[subprocess.Popen, str]:
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", "bridge", "crazyradio", "--uri", f"udp://{crtp_where}",
-         "--listen", "udpin://127.0.0.1:0", *extra],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    line = proc.stdout.readline().split()
-    assert line[:2] == ["READY", "bridge"], (line, proc.stderr.read() if proc.poll() is not None else "")
-    return proc, line[2]
+    return start_ready([sys.executable, "-m", "gcs.cli", "bridge", "crazyradio", "--uri", f"udp://{crtp_where}",
+                        "--listen", "udpin://127.0.0.1:0", *extra])
 
 
 class Gcs:
@@ -156,6 +151,58 @@ def test_link_loss_is_reported_and_the_recovery_too(rig):
     texts = [m.text for m in gcs.of("STATUSTEXT")]
     assert "crazyradio link restored" in texts
     assert len(gcs.of("LOCAL_POSITION_NED")) > n_pos + 20
+
+
+def _serve(gcs: Gcs, seconds: float, thrust16: int = 0) -> None:
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        gcs.heartbeat()
+        gcs.setpoint(0.0, 0.0, 0.0, thrust16)
+        gcs.drain()
+        time.sleep(0.05)
+
+
+def test_the_bridge_reconnects_to_a_crazyflie_that_went_away_and_came_back(tmp_path):
+    """cflib reports the link lost (the Crazyflie's side closed); the bridge reopens it on its own once
+    the Crazyflie answers again, and a rebooted vehicle's clock going back reaches the ground station."""
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    where = f"127.0.0.1:{probe.getsockname()[1]}"
+    probe.close()
+    emu_args = ("--crtp-udp", where, "--start", "airborne", "--start-position", "0,0,1", "--sensing", "perfect")
+    emu, _ = start_emulator(*emu_args)
+    bridge, url = start_bridge(where)
+    gcs = Gcs(url)
+    try:
+        _serve(gcs, 1.0)
+        t_before = gcs.of("LOCAL_POSITION_NED")[-1].time_boot_ms
+        assert t_before > 500
+        assert stop(emu) == 0  # the Crazyflie is gone: cflib's next packets are refused
+        _serve(gcs, 2.0)
+        texts = [m.text for m in gcs.of("STATUSTEXT")]
+        assert any(t.startswith("crazyradio link lost") for t in texts), texts
+        assert gcs.of("HEARTBEAT")[-1].system_status == 5  # CRITICAL, HEARTBEATs go on while reconnecting
+        n_pos = len(gcs.of("LOCAL_POSITION_NED"))
+        emu, _ = start_emulator(*emu_args)  # back (rebooted: its clock starts at 0)
+        t_end = time.monotonic() + 15.0
+        while "crazyradio link restored" not in [m.text for m in gcs.of("STATUSTEXT")] and time.monotonic() < t_end:
+            _serve(gcs, 0.2)
+        _serve(gcs, 1.0)
+        texts = [m.text for m in gcs.of("STATUSTEXT")]
+        assert "crazyradio link restored" in texts, texts
+        after = gcs.of("LOCAL_POSITION_NED")[n_pos:]
+        assert len(after) > 50
+        assert after[0].time_boot_ms < t_before  # the reboot shows: vehicle time went back
+        assert gcs.of("HEARTBEAT")[-1].system_status != 5
+    finally:
+        gcs.close()
+        assert stop(bridge) == 0
+        stats = json.loads(next(line for line in bridge.stdout.read().splitlines() if line.startswith("STATS "))[6:])
+        assert stop(emu) == 0
+    print(f"\nbridge after the Crazyflie came back: {stats}")
+    assert stats["reconnects"] >= 1
+    assert stats["link_losses"] >= 1
+    assert stats["link_restored"] >= 1
 
 
 def test_the_bridge_fails_with_one_line_when_no_crazyflie_answers():
