@@ -155,22 +155,17 @@ def flight_from_files(plan_json: dict[str, Any], plan: Any, summary: dict[str, A
     )
 
 
-def mission_summary(mission: Any) -> dict[str, Any]:
-    """What a mission adds to a summary.json that lacks it (limits, mass, yaw rate, hover)."""
-    return {"eps_d_deg": math.degrees(mission.eps_d), "delta_g_m_s2": mission.delta_g_m_s2,
-            "mass_kg": mission.vehicle.mass_kg, "yaw_rate_deg_s": math.degrees(mission.yaw_rate_r),
-            "hover_s": mission.hover_s, "rate_hz": mission.rate_hz}
-
-
 def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     """Rebuild the flight's samples from its folder (see the module docstring for what comes from where).
 
-    mission (optional) supplies what summary.json does not hold (eps_d, delta_g, mass, yaw rate, hover).
+    mission (optional) supplies what an older summary.json does not hold (eps_d, delta_g, mass, yaw rate,
+    hover, start and floor); the summary's own values win (they are what was flown).
     """
     from gcs.control.reference import FlightReference
     from gcs.control.tracker import Tracker
     from gcs.flatness import acc_vector, angle_bound
     from gcs.planning.plan_file import read_plan
+    from gcs.runtime.record import mission_settings
     from gcs.types import VehicleState
     from protocols.frames import mavlink_euler_to_paper, quat_wxyz_to_euler_zyx
     from protocols.thrust import DEFAULT_MASS_KG, THRUST16_MAX, ThrustCurve
@@ -180,8 +175,8 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     if not flight_dir.is_dir():
         raise FlightDirError(f"{flight_dir} is not a folder; pass the folder `gcs fly` wrote")
     summary = _read_json(flight_dir / "summary.json")
-    if mission is not None:
-        summary = {**mission_summary(mission), **summary}
+    given = mission_settings(mission, mission.vehicle.floor_z_m) if mission is not None else {}
+    summary = {**given, **(summary.get("settings") or {}), **summary}
     plan_json = _read_json(flight_dir / "plan.json")
     plan = read_plan(flight_dir / "plan.json")
     if (flight_dir / "flight.json").exists():
@@ -203,10 +198,10 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     tracker = Tracker(design, ThrustCurve(float(summary.get("mass_kg", DEFAULT_MASS_KG))),
                       yaw_rate_r=math.radians(float(summary.get("yaw_rate_deg_s", 0.0))))
     ref = FlightReference(plan, float(summary.get("hover_s", 0.0)))
-    if mission is not None:  # the whole profile gcs fly flew: take-off, plan, hover, landing
+    if summary.get("floor_z_m") is not None:  # the whole profile gcs fly flew: take-off, plan, hover, landing
         from gcs.runtime.profile import FlightProfile
 
-        ref = FlightProfile(ref, floor_start=mission.vehicle.start == "floor", floor_z_m=mission.vehicle.floor_z_m,
+        ref = FlightProfile(ref, floor_start=summary.get("start") == "floor", floor_z_m=float(summary["floor_z_m"]),
                             max_vertical_acc_m_s2=0.5 * design.U[2])
     g = design.g
     nan3 = (math.nan, math.nan, math.nan)

@@ -32,7 +32,7 @@ from gcs.planning.plan_file import write_plan
 from gcs.runtime.clock import Clock, LockstepClock, WallClock
 from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
 from gcs.runtime.profile import FlightProfile
-from gcs.runtime.record import SUMMARY_VERSION, FlightFigures
+from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
 from protocols.loco_room import anchors_arg
 from protocols.thrust import ThrustCurve
 
@@ -229,6 +229,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     write_plan(result, folder / "plan.json")
     if sitl is not None:
         sitl = dataclasses.replace(sitl, truth_log=str(folder / "truth.csv"))
+    flown = {"mission": mission.name, **mission_settings(mission, floor_z)}
     design = result.design
     tracker = Tracker(design, ThrustCurve(mission.vehicle.mass_kg), yaw_rate_r=mission.yaw_rate_r)
     reference = FlightReference(result.plan, mission.hover_s)
@@ -269,7 +270,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         def checkpoint(t_s: float) -> None:
             snap = Outcome(exit_code=1, reason=f"in flight (record written at flight time {t_s:.2f} s)")
             _write_json(folder / "summary.json", _summary(
-                mission, url, lockstep, sitl, False, snap, figures, runner, link, result,
+                flown, url, lockstep, sitl, False, snap, figures, runner, link, result,
                 time.monotonic() - wall_start, folder))
             _write_events(folder, runner)  # a killed ground station still leaves its events up to here
 
@@ -287,7 +288,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         if link is not None:
             link.close()
         sink_stats = {name: dataclasses.asdict(st) for name, st in sinks.close().items()}
-        summary = _summary(mission, url, lockstep, sitl, sitl is not None, outcome, figures, runner, link,
+        summary = _summary(flown, url, lockstep, sitl, sitl is not None, outcome, figures, runner, link,
                            result, time.monotonic() - wall_start, folder)
         summary["telemetry"] = {"sinks": sink_stats}
         _write_json(folder / "summary.json", summary)
@@ -302,20 +303,21 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     return outcome.exit_code
 
 
-def _summary(mission: Any, url: str, lockstep: bool, sitl: Any, with_truth: bool, outcome: Outcome,
+def _summary(flown: dict[str, Any], url: str, lockstep: bool, sitl: Any, with_truth: bool, outcome: Outcome,
              figures: FlightFigures, runner: FlightRunner | None, link: Any, result: Any, wall_s: float,
              folder: Path) -> dict[str, Any]:
-    """summary.json (docs/flight-record.md). sitl: the emulator's options (None for other links);
-    with_truth: also integrate the IAE against truth.csv (the final summary, not the checkpoints)."""
+    """summary.json (docs/flight-record.md). flown: the mission's name and settings (mission_settings);
+    sitl: the emulator's options (None for other links); with_truth: also integrate the IAE against
+    truth.csv (the final summary, not the checkpoints)."""
     data: dict[str, Any] = {
         "summary_version": SUMMARY_VERSION,
-        "mission": mission.name,
+        "mission": flown["mission"],
         "link": url,
         "mode": "lockstep" if lockstep else "realtime",
         "seed": sitl.seed if sitl else None,
         "sensing": sitl.sensing if sitl else None,
         "range_noise_std_m": sitl.range_noise_std_m if sitl else None,
-        "start": mission.vehicle.start,
+        "start": flown["start"],
         "exit_reason": outcome.reason,
         "exit_code": outcome.exit_code,
         "completed": outcome.exit_code == 0,
@@ -329,7 +331,7 @@ def _summary(mission: Any, url: str, lockstep: bool, sitl: Any, with_truth: bool
             if len(rows):
                 data["iae_truth"] = figures.truth_iae(rows)
     loop = figures.loop_summary()
-    loop["rate_hz"] = mission.rate_hz
+    loop["rate_hz"] = flown["rate_hz"]
     loop["overruns"] = runner._deadlines.overruns if runner and runner._deadlines else 0
     data["loop"] = loop
     if link is not None:
@@ -347,4 +349,5 @@ def _summary(mission: Any, url: str, lockstep: bool, sitl: Any, with_truth: bool
         "cpu_emulator_s": kids.ru_utime + kids.ru_stime,  # finished children (the sitl emulator)
     }
     data["design"] = {"eps_c_deg": math.degrees(result.design.eps_c), "U_m_s2": list(result.design.U)}
+    data["settings"] = {k: v for k, v in flown.items() if k != "mission"}
     return data

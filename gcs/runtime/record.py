@@ -19,6 +19,15 @@ from gcs.runtime.sample import TickSample
 SUMMARY_VERSION = 1
 
 
+def mission_settings(mission: Any, floor_z_m: float) -> dict[str, Any]:
+    """The mission's settings a summary.json keeps, so the flight folder replays without the mission file:
+    limits, mass, yaw rate, hover, rate, start and the floor flown (take-off and landing profile)."""
+    return {"eps_d_deg": math.degrees(mission.eps_d), "delta_g_m_s2": mission.delta_g_m_s2,
+            "mass_kg": mission.vehicle.mass_kg, "yaw_rate_deg_s": math.degrees(mission.yaw_rate_r),
+            "hover_s": mission.hover_s, "rate_hz": mission.rate_hz, "start": mission.vehicle.start,
+            "floor_z_m": floor_z_m}
+
+
 def _stats_ms(values: array, scale: float) -> dict[str, float | None]:
     if not values:
         return {"median": None, "p99": None, "max": None}

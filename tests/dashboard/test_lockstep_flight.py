@@ -100,3 +100,17 @@ def test_replay_of_the_lockstep_flight_matches_the_live_recording(lockstep_fligh
 
     assert iae_table(rec)[0].iae_m_s == pytest.approx(summary["iae"], rel=2e-3)
     assert {s.phase for s in rec.ticks} == {"unlock", "takeoff", "settle", "track", "hover", "land"}
+
+
+def test_the_flight_folder_replays_its_whole_profile_without_the_mission_file(lockstep_flight):
+    """summary.json keeps the settings flown (start, floor, hover, limits), so take-off and landing are
+    in the rebuilt reference without --mission, exactly as with it."""
+    f = lockstep_flight
+    settings = json.loads((f["folder"] / "summary.json").read_text())["settings"]
+    assert settings["start"] == "floor"
+    assert settings["floor_z_m"] == load_mission(MISSION).vehicle.floor_z_m
+    alone, with_mission = load_flight_dir(f["folder"]), load_flight_dir(f["folder"], load_mission(MISSION))
+    assert [t.p_ref_W for t in alone.ticks] == [t.p_ref_W for t in with_mission.ticks]
+    assert alone.flight.eps_d == with_mission.flight.eps_d
+    landing = [t for t in alone.ticks if t.phase == "land"]
+    assert landing[-1].p_ref_W[2] == pytest.approx(settings["floor_z_m"], abs=0.05)  # the reference lands
