@@ -94,7 +94,8 @@ def cmd_bridge_crazyradio(args: argparse.Namespace) -> int:
 
     options = BridgeOptions(uri=args.uri, listen=args.listen, log_period_ms=args.log_period_ms,
                             link_timeout_s=args.link_timeout, connect_timeout_s=args.connect_timeout,
-                            cache_dir=args.cache_dir, reconnect_period_s=args.reconnect_period)
+                            cache_dir=args.cache_dir, reconnect_period_s=args.reconnect_period,
+                            key_file=str(args.key) if args.key else None)
     return bridge_main(options, progress=lambda line: print(line, flush=True))
 
 
@@ -111,6 +112,9 @@ def _add_bridge_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--cache-dir", default=None, help="cflib's TOC cache folder (faster reconnects)")
     c.add_argument("--reconnect-period", type=float, default=1.0,
                    help="s between attempts to reopen a radio link cflib reported lost (default 1)")
+    c.add_argument("--key", type=Path, default=None, metavar="FILE",
+                   help="MAVLink 2 signing key (gcs keygen): sign everything, refuse unsigned input; "
+                        "then gcs fly --key FILE")
     c.set_defaults(func=cmd_bridge_crazyradio)
 
 

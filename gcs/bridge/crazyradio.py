@@ -13,6 +13,11 @@ inversion, docs/frames.md); two log blocks at ``log_period_ms``: stateEstimate.x
 stabilizer.roll/pitch/yaw + pm.vbat. Each setpoint is forwarded once, when it arrives: the bridge never
 repeats a setpoint, so the Crazyflie's own watchdog sees a silent ground station.
 
+Signing (``key_file``, docs/security.md): with a key the bridge signs everything it sends and refuses
+unsigned or badly signed frames (counted, never forwarded), and only a sender with a good signature
+becomes the peer its telemetry goes to: another local process cannot command the motors or divert the
+telemetry. The signing timestamps persist next to the key, as for the emulator.
+
 Link loss: no log packet for ``link_timeout_s`` (or cflib reporting the link lost) -> HEARTBEAT
 system_status CRITICAL (the firmware's watchdog levels out without setpoints) and a STATUSTEXT; lost for
 more than ``LOCK_AFTER_S`` while thrust was commanded -> EMERGENCY (the firmware has locked by then).
@@ -37,8 +42,9 @@ from gcs.link.transports import UdpIn
 from gcs.link.url import parse_link_url
 from protocols import crtp
 from protocols.frames import paper_euler_to_mavlink
-from protocols.mavlink_dialect import mavlink, new_codec, reset_parser
+from protocols.mavlink_dialect import mavlink, reset_parser
 from protocols.setpoint import decode_attitude_target
+from protocols.signing import KeyFileError, SigningState, new_secure_codec
 from protocols.vehicle_telemetry import local_position_ned_fields
 
 DEFAULT_LISTEN = "udpin://127.0.0.1:14570"
@@ -58,6 +64,7 @@ class BridgeOptions:
     connect_timeout_s: float = 10.0  # s for cflib to connect (TOCs downloaded)
     cache_dir: str | None = None  # cflib's TOC cache (read/write); None = no cache
     reconnect_period_s: float = 1.0  # s between attempts to reopen a link cflib reported lost
+    key_file: str | None = None  # MAVLink 2 signing key (gcs keygen, mode 0600); None: unsigned
     sysid: int = 1
     compid: int = 1
 
@@ -76,6 +83,7 @@ class BridgeStats:
 
     mavlink_in: int = 0
     mavlink_bad: int = 0
+    mavlink_sig_refused: int = 0  # frames refused by signing: unsigned, bad signature or replayed
     setpoints_forwarded: int = 0
     setpoints_rejected: int = 0
     state_packets: int = 0
@@ -88,6 +96,7 @@ class BridgeStats:
     timesync_answers: int = 0
     gcs_heartbeats: int = 0  # HEARTBEATs from the ground station (the other direction of "heartbeats both ways")
     log_errors: list[str] = field(default_factory=list)
+    signing: dict[str, Any] | None = None  # SigningState.report() at exit (None: unsigned)
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -118,8 +127,18 @@ class CrazyradioBridge:
         self.stats = BridgeStats()
         self.stop = False
         self._tx_lock = threading.Lock()  # log callbacks (cflib's thread) and the main loop both send
-        self.tx = new_codec(options.sysid, options.compid, _Sink(self))
-        self.rx = new_codec(options.sysid, options.compid)
+        self.tx = new_secure_codec(options.sysid, options.compid, _Sink(self))
+        self.rx = new_secure_codec(options.sysid, options.compid)
+        self.signing: SigningState | None = None
+        if options.key_file is not None:
+            try:
+                self.signing = SigningState.from_key_file(options.key_file, options.sysid, options.compid)
+            except KeyFileError as e:
+                self.transport.close()
+                raise LinkError(str(e)) from None
+            self.signing.attach(self.tx, self.rx)
+        self._trusted_peer: tuple | None = None  # with signing: the last sender with a good signature
+        self._next_sig_save = 0.0
         self._factory = crazyflie_factory
         self.cf: Any = None
         self._last_log_s = -math.inf
@@ -212,7 +231,10 @@ class CrazyradioBridge:
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":
-                self.stats.mavlink_bad += 1
+                if getattr(msg, "reason", "") == "Invalid signature":
+                    self.stats.mavlink_sig_refused += 1
+                else:
+                    self.stats.mavlink_bad += 1
                 continue
             self.stats.mavlink_in += 1
             if getattr(msg, "target_system", 0) not in (0, self.opt.sysid):
@@ -229,6 +251,19 @@ class CrazyradioBridge:
                 with self._tx_lock:
                     self.tx.command_ack_send(msg.command, mavlink.MAV_RESULT_UNSUPPORTED, 0, 0,
                                              msg.get_srcSystem(), msg.get_srcComponent())
+
+    def _receive(self, datagrams: list[bytes]) -> None:
+        """Handle a batch; with signing, the peer (the last sender) is kept only if it signed well."""
+        good_before_last = 0
+        for i, data in enumerate(datagrams):
+            if i == len(datagrams) - 1:
+                good_before_last = self.rx.signing.goodsig_count
+            self._handle(data)
+        if datagrams and self.signing is not None:
+            if self.rx.signing.goodsig_count > good_before_last:
+                self._trusted_peer = self.transport.peer
+            else:
+                self.transport.peer = self._trusted_peer
 
     def _forward(self, msg: Any) -> None:
         try:
@@ -324,6 +359,9 @@ class CrazyradioBridge:
         if now >= self._next_status:
             self._sys_status()
             self._next_status = now + 0.5
+        if self.signing is not None and now >= self._next_sig_save:
+            self.signing.save()  # the signing timestamps survive a crash (at most 1 s old)
+            self._next_sig_save = now + 1.0
 
     def run(self, ready: Callable[[str], None] | None = None) -> None:
         """Connect, then serve until ``stop``; the cflib link is closed (a zero setpoint first) at the end."""
@@ -333,8 +371,7 @@ class CrazyradioBridge:
                 host, port = self.transport.local_address
                 ready(f"udp://{host}:{port}")
             while not self.stop:
-                for data in self.transport.recv(0.01):
-                    self._handle(data)
+                self._receive(self.transport.recv(0.01))
                 self.service(self.wall())
         finally:
             self.close()
@@ -349,6 +386,9 @@ class CrazyradioBridge:
         if cf is not None:
             cf.close_link()  # cflib sends send_setpoint(0, 0, 0, 0) before closing
         self.transport.close()
+        if self.signing is not None:
+            self.signing.save()
+            self.stats.signing = self.signing.report()
 
 
 def _close_quietly(cf: Any) -> None:

@@ -19,6 +19,7 @@ from gcs.bridge.crazyradio import BridgeOptions, listen_spec
 from gcs.errors import LinkError
 from protocols.mavlink_dialect import new_codec
 from protocols.setpoint import encode_attitude_target
+from protocols.signing import SigningState, new_secure_codec, write_key_file
 from protocols.thrust import ThrustCurve
 from tests.processes import start_emulator, start_ready, stop
 from tests.radio.radio_helpers import PAPER_START, ROOT, fly, summary
@@ -34,12 +35,15 @@ def start_bridge(crtp_where: str, *extra: str) -> tuple[subprocess.Popen, str]:
 class Gcs:
     """A minimal MAVLink ground station for the bridge tests."""
 
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, key: bytes | None = None) -> None:
         host, port = url.removeprefix("udp://").rsplit(":", 1)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.connect((host, int(port)))
         self.sock.settimeout(0.005)
         self.c = new_codec(255, 190)
+        if key is not None:  # sign what it sends, refuse unsigned or badly signed telemetry
+            self.c = new_secure_codec(255, 190)
+            SigningState(key).attach(self.c)
         self.msgs: list[tuple[float, object]] = []
 
     def send(self, msg) -> None:
@@ -205,6 +209,49 @@ def test_the_bridge_reconnects_to_a_crazyflie_that_went_away_and_came_back(tmp_p
     assert stats["link_restored"] >= 1
 
 
+def test_a_signing_bridge_obeys_only_the_key_holder(tmp_path):
+    """With --key, unsigned setpoints from another local process are refused and never reach the
+    Crazyflie, that process gets no telemetry, and the key holder flies with signed telemetry."""
+    key_path = tmp_path / "bridge.key"
+    key = write_key_file(key_path)
+    emu, where = start_emulator("--crtp-udp", "127.0.0.1:0", "--start", "airborne", "--start-position", "0,0,1",
+                                "--sensing", "perfect")
+    bridge, url = start_bridge(where, "--key", str(key_path))
+    rogue, gcs = Gcs(url), Gcs(url, key=key)
+    try:
+        for _ in range(20):  # the rogue first: unsigned heartbeats and full-thrust setpoints
+            rogue.heartbeat()
+            rogue.setpoint(0.0, 0.0, 0.0, 60000)
+            rogue.drain()
+            time.sleep(0.01)
+        assert rogue.msgs == []  # not trusted as the peer: no telemetry to it
+        for _ in range(30):
+            gcs.heartbeat()
+            gcs.setpoint(0.0, 0.0, 0.0, 0)
+            gcs.drain()
+            time.sleep(0.02)
+        rogue.setpoint(0.0, 0.0, 0.0, 60000)  # refused, and the peer stays the key holder
+        time.sleep(0.1)
+        n_before = len(gcs.of("LOCAL_POSITION_NED"))
+        gcs.drain()
+        rogue.drain()
+    finally:
+        rogue.close()
+        gcs.close()
+        assert stop(bridge) == 0
+        stats = json.loads(next(line for line in bridge.stdout.read().splitlines() if line.startswith("STATS "))[6:])
+        assert stop(emu) == 0
+    assert n_before > 20
+    assert len(gcs.of("LOCAL_POSITION_NED")) > n_before  # still streaming to the key holder
+    assert rogue.msgs == []
+    assert gcs.c.signing.goodsig_count > 20  # what the key holder got was signed with the key
+    assert gcs.c.refused == {}
+    assert stats["setpoints_forwarded"] == 30  # exactly the key holder's
+    assert stats["mavlink_sig_refused"] == 41  # 20 heartbeats + 21 setpoints of the rogue
+    assert stats["signing"]["unsigned_rejected"] == 41
+    assert stats["signing"]["goodsig"] == 60
+
+
 def test_the_bridge_fails_with_one_line_when_no_crazyflie_answers():
     dead = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     dead.bind(("127.0.0.1", 0))  # a port where nothing answers
@@ -233,14 +280,17 @@ def test_bridge_options_are_checked():
 
 
 def test_gcs_flies_the_paper_mission_through_the_bridge(tmp_path):
-    """The real thing, emulated: gcs fly (real time, 100 Hz) -> MAVLink -> bridge -> cflib -> CRTP/UDP -> emulator."""
+    """The real thing, emulated: gcs fly (real time, 100 Hz) -> signed MAVLink -> bridge -> cflib -> CRTP/UDP
+    -> emulator, both ends with the same key (as a lab should run it)."""
     truth = tmp_path / "truth.csv"
+    key = tmp_path / "lab.key"
+    write_key_file(key)
     emu, where = start_emulator("--crtp-udp", "127.0.0.1:0", *PAPER_START, "--sensing", "perfect",
                                 "--truth-log", str(truth))
-    bridge, url = start_bridge(where)
+    bridge, url = start_bridge(where, "--key", str(key))
     out = tmp_path / "flight"
     try:
-        proc = fly(ROOT / "missions" / "paper.yaml", out, url)
+        proc = fly(ROOT / "missions" / "paper.yaml", out, url, "--key", str(key))
     finally:
         assert stop(bridge) == 0
         bridge_out = bridge.stdout.read()
@@ -263,3 +313,7 @@ def test_gcs_flies_the_paper_mission_through_the_bridge(tmp_path):
     assert stats["link_losses"] == 0
     assert stats["gcs_heartbeats"] >= 20  # 1 Hz from gcs fly over a flight of about 24 s
     assert stats["log_errors"] == []
+    assert stats["mavlink_sig_refused"] == 0
+    assert stats["signing"]["goodsig"] == stats["mavlink_in"]  # every frame the bridge took was signed
+    assert s["link_stats"]["signing"]["refused"] == 0
+    assert s["link_stats"]["signing"]["goodsig"] == s["link_stats"]["frames_in"]
