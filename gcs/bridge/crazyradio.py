@@ -137,7 +137,6 @@ class CrazyradioBridge:
                 self.transport.close()
                 raise LinkError(str(e)) from None
             self.signing.attach(self.tx, self.rx)
-        self._trusted_peer: tuple | None = None  # with signing: the last sender with a good signature
         self._next_sig_save = 0.0
         self._factory = crazyflie_factory
         self.cf: Any = None
@@ -260,10 +259,7 @@ class CrazyradioBridge:
                 good_before_last = self.rx.signing.goodsig_count
             self._handle(data)
         if datagrams and self.signing is not None:
-            if self.rx.signing.goodsig_count > good_before_last:
-                self._trusted_peer = self.transport.peer
-            else:
-                self.transport.peer = self._trusted_peer
+            self.transport.settle_peer(self.rx.signing.goodsig_count > good_before_last)
 
     def _forward(self, msg: Any) -> None:
         try:

@@ -190,7 +190,6 @@ class MavlinkLink:
         self._next_heartbeat = -1e18
         self._next_timesync = -1e18
         self._closed = False
-        self._trusted_peer: tuple | None = None  # udpin + signing: the last sender with a good signature
 
     # ---- signing --------------------------------------------------------------------------------
     @property
@@ -276,10 +275,7 @@ class MavlinkLink:
                     out.append(msg)
         if chunks and self.signing_state is not None and isinstance(self.transport, UdpIn):
             # udpin replies to the last sender: with signing, only an authenticated sender becomes the peer
-            if self._rx.signing.goodsig_count > good_before_last:
-                self._trusted_peer = self.transport.peer
-            else:
-                self.transport.peer = self._trusted_peer
+            self.transport.settle_peer(self._rx.signing.goodsig_count > good_before_last)
         return out
 
     def _parse(self, chunk: bytes) -> list[MAVLinkMessage]:

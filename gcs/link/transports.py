@@ -208,9 +208,19 @@ class UdpIn(_UdpBase):
         self.sock = sock
         self.peer: tuple | None = None
         self.dropped_no_peer = 0
+        self._trusted_peer: tuple | None = None
 
     def _on_datagram(self, addr: tuple) -> None:
         self.peer = addr
+
+    def settle_peer(self, authenticated: bool) -> None:
+        """After a batch, with signing: the last sender stays the peer only if its datagram carried a good
+        signature; otherwise replies go back to the last sender that did (or nowhere), so an unsigned
+        sender can neither take the link nor divert what we send."""
+        if authenticated:
+            self._trusted_peer = self.peer
+        else:
+            self.peer = self._trusted_peer
 
     def send(self, data: bytes) -> None:
         """Send to the last sender; dropped (and counted) while nobody has sent anything yet."""
