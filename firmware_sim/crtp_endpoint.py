@@ -25,6 +25,7 @@ models a radio out of range: nothing goes out and nothing is taken in.
 from __future__ import annotations
 
 import errno
+import math
 import select
 import struct
 from dataclasses import dataclass, field
@@ -94,9 +95,11 @@ class CrtpEndpoint:
         self.counters.tx_packets += 1
 
     def _log_values(self) -> dict[int, float]:
+        """Values in TOC order (protocols.crtp.LOG_TOC: state, attitude, battery, gyro in deg/s FLU)."""
         e = self.vehicle.estimate
         roll, pitch, yaw = quat_to_firmware_euler_deg(*e.q_wxyz_WB)
-        values = (*e.p_W, *e.v_W, roll, pitch, yaw, VBAT_V)
+        gyro_deg_s = (math.degrees(w) for w in e.omega_B)
+        values = (*e.p_W, *e.v_W, roll, pitch, yaw, VBAT_V, *gyro_deg_s)
         return dict(enumerate(values))
 
     def _send_due_logs(self) -> None:

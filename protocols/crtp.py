@@ -122,10 +122,13 @@ class LogVariable:
 
 
 # What the bridge logs, in firmware units: world z-up metres and m/s; degrees with the legacy pitch
-# (nose up positive) and yaw counter-clockwise; battery volts.
+# (nose up positive) and yaw counter-clockwise; battery volts; body rates (FLU) in deg/s.
 STATE_BLOCK = ("stateEstimate.x", "stateEstimate.y", "stateEstimate.z",
                "stateEstimate.vx", "stateEstimate.vy", "stateEstimate.vz")
-ATTITUDE_BLOCK = ("stabilizer.roll", "stabilizer.pitch", "stabilizer.yaw", "pm.vbat")
+ATTITUDE_BLOCK = ("stabilizer.roll", "stabilizer.pitch", "stabilizer.yaw", "pm.vbat", "gyro.x", "gyro.y", "gyro.z")
+# Fetched as half floats so one packet holds the attitude block (4 x 4 + 3 x 2 = 22 of 26 bytes); every
+# other variable as float. FP16 keeps 11 significant bits: 0.06 deg/s at 100 deg/s.
+FETCH_AS: dict[str, str] = {"gyro.x": "FP16", "gyro.y": "FP16", "gyro.z": "FP16"}
 LOG_TOC: tuple[LogVariable, ...] = tuple(
     LogVariable(*full.split(".")) for full in (*STATE_BLOCK, *ATTITUDE_BLOCK)
 )

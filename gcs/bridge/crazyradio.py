@@ -10,8 +10,9 @@ the radio link is lost or back. Towards the Crazyflie (cflib, any URI cflib open
 Crazyradio, ``udp://`` for the emulator's CRTP endpoint): SET_ATTITUDE_TARGET -> the commander's RPYT
 setpoint through ``protocols.crtp.cflib_setpoint_args`` (cflib's pitch sign and the firmware's yaw-rate
 inversion, docs/frames.md); two log blocks at ``log_period_ms``: stateEstimate.x/y/z/vx/vy/vz and
-stabilizer.roll/pitch/yaw + pm.vbat. Each setpoint is forwarded once, when it arrives: the bridge never
-repeats a setpoint, so the Crazyflie's own watchdog sees a silent ground station.
+stabilizer.roll/pitch/yaw + pm.vbat + gyro.x/y/z (ATTITUDE's body rates, fetched as FP16). Each setpoint
+is forwarded once, when it arrives: the bridge never repeats a setpoint, so the Crazyflie's own watchdog
+sees a silent ground station.
 
 Signing (``key_file``, docs/security.md): with a key the bridge signs everything it sends and refuses
 unsigned or badly signed frames (counted, never forwarded), and only a sender with a good signature
@@ -41,7 +42,7 @@ from gcs.errors import GcsError, LinkError
 from gcs.link.transports import UdpIn
 from gcs.link.url import parse_link_url
 from protocols import crtp
-from protocols.frames import paper_euler_to_mavlink
+from protocols.frames import flu_to_frd, paper_euler_to_mavlink
 from protocols.mavlink_dialect import mavlink, reset_parser
 from protocols.setpoint import decode_attitude_target
 from protocols.signing import KeyFileError, SigningState, new_secure_codec
@@ -209,9 +210,11 @@ class CrazyradioBridge:
         phi, theta, psi = crtp.paper_euler_from_log(data["stabilizer.roll"], data["stabilizer.pitch"],
                                                     data["stabilizer.yaw"])
         roll, pitch, yaw = paper_euler_to_mavlink(phi, theta, psi)
+        p, q, r = flu_to_frd((math.radians(data["gyro.x"]), math.radians(data["gyro.y"]),
+                              math.radians(data["gyro.z"])))
         t_ms = self._stamp(ts24)
         with self._tx_lock:
-            self.tx.attitude_send(t_ms, roll, pitch, yaw, 0.0, 0.0, 0.0)  # body rates are not logged
+            self.tx.attitude_send(t_ms, roll, pitch, yaw, p, q, r)
 
     def _on_log_error(self, conf: object, msg: str) -> None:
         self.stats.log_errors.append(f"{getattr(conf, 'name', '?')}: {msg}")
@@ -298,7 +301,7 @@ class CrazyradioBridge:
                                     ("attitude", crtp.ATTITUDE_BLOCK, self._on_attitude)):
             conf = LogConfig(name=name, period_in_ms=self.opt.log_period_ms)
             for v in variables:
-                conf.add_variable(v, "float")
+                conf.add_variable(v, crtp.FETCH_AS.get(v, "float"))
             try:
                 cf.log.add_config(conf)
             except (KeyError, AttributeError) as e:

@@ -127,6 +127,10 @@ def test_the_sign_chain_on_the_vehicle_through_the_bridge(rig, roll_deg, pitch_d
         assert att[-1].roll > math.radians(1)
     else:
         assert att[-1].yaw < att[0].yaw - math.radians(10)  # MAVLink yaw = -psi
+        # body rates (gyro.x/y/z, FP16): FRD yawspeed = -(CCW rate); 30 deg/s commanded, the rate PID holds it
+        assert math.degrees(att[-1].yawspeed) == pytest.approx(-30.0, abs=3.0)
+    if axis != "yaw":
+        assert all(abs(a.yawspeed) < math.radians(2) for a in att[-10:])
     hb = gcs.of("HEARTBEAT")
     assert hb
     assert hb[-1].system_status == 4  # MAV_STATE_ACTIVE: thrust commanded

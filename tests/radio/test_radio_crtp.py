@@ -125,7 +125,7 @@ def test_endpoint_answers_the_connect_queries_cflib_makes():
     assert ver[1:] == bytes((0, PROTOCOL_VERSION))
     (info,) = _req(ep, link, crtp.PORT_LOG, 0, b"\x03")
     _, count, crc = struct.unpack_from("<BHI", info, 1)
-    assert count == len(crtp.LOG_TOC) == 10
+    assert count == len(crtp.LOG_TOC) == 13
     assert crc == crtp.toc_crc(crtp.LOG_TOC)
     names = []
     for i in range(count):
