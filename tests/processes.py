@@ -5,6 +5,7 @@ Each prints one ``READY <kind> <address>`` line on stdout once it listens; ``sta
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -49,3 +50,14 @@ def stop(proc: subprocess.Popen) -> int:
             proc.kill()
             proc.wait()
     return proc.returncode
+
+
+def stop_with_stats(proc: subprocess.Popen) -> dict | None:
+    """stop(), then the JSON of the process's ``STATS {...}`` line on stdout (the emulator and the bridge
+    print one at exit), else None. The exit code stays in proc.returncode."""
+    stop(proc)
+    out = proc.stdout.read() if proc.stdout else ""
+    for line in out.splitlines():
+        if line.startswith("STATS "):
+            return json.loads(line[len("STATS "):])
+    return None

@@ -9,7 +9,6 @@ import time
 from pathlib import Path
 
 from protocols.signing import write_key_file
-from tests.processes import stop
 
 
 def make_key(folder: Path, name: str = "flight.key") -> Path:
@@ -17,16 +16,6 @@ def make_key(folder: Path, name: str = "flight.key") -> Path:
     path = folder / name
     write_key_file(path)
     return path
-
-
-def stop_emulator(proc: subprocess.Popen) -> dict | None:
-    """SIGTERM (SIGKILL after 5 s); returns the emulator's STATS line (with a key), else None."""
-    stop(proc)
-    out = proc.stdout.read() if proc.stdout else ""
-    for line in out.splitlines():
-        if line.startswith("STATS "):
-            return json.loads(line[6:])
-    return None
 
 
 def start_fly(mission: str, out: Path, *extra: str) -> subprocess.Popen:

@@ -17,8 +17,9 @@ from gcs.link.impair import Impairment, ImpairmentProxy
 from gcs.link.tlog import read_tlog
 from protocols.mavlink_dialect import mavlink
 from protocols.signing import SigningState, new_secure_codec
-from tests.faults.fault_helpers import make_key, start_fly, stop_emulator, summary, wait_for_phase
+from tests.faults.fault_helpers import make_key, start_fly, summary, wait_for_phase
 from tests.processes import start_emulator_udp as start_emulator
+from tests.processes import stop_with_stats as stop_emulator
 
 SHORT = "tests/faults/short-hop.yaml"
 

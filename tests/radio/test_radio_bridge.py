@@ -4,7 +4,6 @@ flying the paper mission through the bridge (real time)."""
 
 from __future__ import annotations
 
-import json
 import math
 import signal
 import socket
@@ -21,7 +20,7 @@ from protocols.mavlink_dialect import new_codec
 from protocols.setpoint import encode_attitude_target
 from protocols.signing import SigningState, new_secure_codec, write_key_file
 from protocols.thrust import ThrustCurve
-from tests.processes import start_emulator, start_ready, stop
+from tests.processes import start_emulator, start_ready, stop, stop_with_stats
 from tests.radio.radio_helpers import PAPER_START, ROOT, fly, summary
 
 HOVER16 = ThrustCurve().hover_thrust16
@@ -204,8 +203,8 @@ def test_the_bridge_reconnects_to_a_crazyflie_that_went_away_and_came_back(tmp_p
         assert gcs.of("HEARTBEAT")[-1].system_status != 5
     finally:
         gcs.close()
-        assert stop(bridge) == 0
-        stats = json.loads(next(line for line in bridge.stdout.read().splitlines() if line.startswith("STATS "))[6:])
+        stats = stop_with_stats(bridge)
+        assert bridge.returncode == 0
         assert stop(emu) == 0
     print(f"\nbridge after the Crazyflie came back: {stats}")
     assert stats["reconnects"] >= 1
@@ -242,8 +241,8 @@ def test_a_signing_bridge_obeys_only_the_key_holder(tmp_path):
     finally:
         rogue.close()
         gcs.close()
-        assert stop(bridge) == 0
-        stats = json.loads(next(line for line in bridge.stdout.read().splitlines() if line.startswith("STATS "))[6:])
+        stats = stop_with_stats(bridge)
+        assert bridge.returncode == 0
         assert stop(emu) == 0
     assert n_before > 20
     assert len(gcs.of("LOCAL_POSITION_NED")) > n_before  # still streaming to the key holder
@@ -296,8 +295,8 @@ def test_gcs_flies_the_paper_mission_through_the_bridge(tmp_path):
     try:
         proc = fly(ROOT / "missions" / "paper.yaml", out, url, "--key", str(key))
     finally:
-        assert stop(bridge) == 0
-        bridge_out = bridge.stdout.read()
+        stats = stop_with_stats(bridge)
+        assert bridge.returncode == 0
         assert stop(emu) == 0
     assert proc.returncode == 0, (proc.stdout[-2000:], proc.stderr)
     s = summary(out)
@@ -310,9 +309,6 @@ def test_gcs_flies_the_paper_mission_through_the_bridge(tmp_path):
     t = np.loadtxt(truth, delimiter=",", skiprows=1)
     assert t[:, 1].max() > 1.9
     assert t[-1, 3] == pytest.approx(-1.0, abs=0.02)  # landed on the floor
-    import json
-
-    stats = json.loads(next(line for line in bridge_out.splitlines() if line.startswith("STATS ")).split(" ", 1)[1])
     assert stats["setpoints_forwarded"] >= s["ticks"] - 5
     assert stats["link_losses"] == 0
     assert stats["gcs_heartbeats"] >= 20  # 1 Hz from gcs fly over a flight of about 24 s

@@ -20,8 +20,9 @@ import pytest
 from gcs.link.impair import ImpairmentProxy
 from protocols.mavlink_dialect import mavlink, new_codec
 from protocols.signing import new_secure_codec, signing_timestamp
-from tests.faults.fault_helpers import make_key, start_fly, stop_emulator, summary, wait_for_phase
+from tests.faults.fault_helpers import make_key, start_fly, summary, wait_for_phase
 from tests.processes import start_emulator_udp as start_emulator
+from tests.processes import stop_with_stats as stop_emulator
 
 EMU = ("--mode", "lockstep", "--sensing", "perfect", "--start", "airborne", "--start-position", "0,0,0",
        "--floor-z", "-1", "--seed", "2")
