@@ -1,40 +1,73 @@
-"""The default Rerun blueprint: the 3D scene on the left, the paper's figures as tabs of plots on the right."""
+"""The default Rerun blueprint: the 3D scene on the left, the paper's figures as tabs of plots on the right.
+
+Every view object is built once for the one place it sits: a Rerun view has one id and one parent
+container, so a view shared by two tabs shows in one of them and is blank in the other.
+"""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-from gcs.dashboard.series import SERIES, TIMELINE, plots_root
+from gcs.dashboard.series import DEG_PER_RAD, LINK_SERIES, SERIES, TIMELINE, plots_root
+from protocols.bus import FlightDescription
+
+AXIS_MARGIN = 1.3  # an angle plot's y range: +-1.3 times its bound, so the bound lines sit inside the plot
 
 
-def default_blueprint(vehicle_id: str) -> Any:
-    """3D view (room, anchors, waypoints, plan, flown path, pose) + time series tabs + event log."""
+def angle_ranges_deg(flight: FlightDescription | None) -> dict[str, tuple[float, float]]:
+    """y ranges of the angle plots [deg] from the flight's bounds (eps_c for fig. 8-9, eps_d for fig. 5)."""
+    out: dict[str, tuple[float, float]] = {}
+    if flight is None:
+        return out
+    for path, bound in (("attitude", flight.eps_c), ("reference_angles", flight.eps_d)):
+        if bound is not None and math.isfinite(bound) and bound > 0:
+            b = AXIS_MARGIN * bound * DEG_PER_RAD
+            out[path] = (-b, b)
+    return out
+
+
+def default_blueprint(vehicle_id: str, flight: FlightDescription | None = None) -> Any:
+    """3D view (room, anchors, waypoints, plan, flown path, pose) + time series tabs + event log.
+
+    flight (optional): sets the angle plots' y ranges from eps_c and eps_d.
+    """
     import rerun.blueprint as rrb
 
     p = plots_root(vehicle_id)
-    view = {s.path: rrb.TimeSeriesView(origin=f"/{p}/{s.path}", name=s.title) for s in SERIES}
+    by_path = {s.path: s for s in SERIES}
+    ranges = angle_ranges_deg(flight)
+
+    def view(path: str) -> Any:  # a new view each call (see the module docstring)
+        s = by_path[path]
+        axis = rrb.ScalarAxis(range=ranges[path]) if path in ranges else None
+        return rrb.TimeSeriesView(origin=f"/{p}/{path}", name=f"{s.title} [{s.unit}]", axis_y=axis)
+
+    def events() -> Any:
+        return rrb.TextLogView(origin=f"/events/{vehicle_id}", name="Events")
+
     whole_flight = rrb.VisibleTimeRange(
         TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
     )
     scene = rrb.Spatial3DView(origin="/world", name="3D: room, anchors, plan, flown path", time_ranges=whole_flight)
-    figures = rrb.Tabs(
-        rrb.Vertical(view["reference_angles"], view["attitude"], name="Angles (fig. 5, 8)"),
-        rrb.Vertical(view["position/x"], view["position/y"], view["position/z"], name="Position (fig. 7)"),
-        rrb.Vertical(view["thrust"], view["saturation"], name="Thrust (fig. 10)"),
-        rrb.Vertical(view["virtual_input/x"], view["virtual_input/y"], view["virtual_input/z"], name="u_q"),
-        rrb.Vertical(view["error"], view["iae"], view["timing"], name="Error, IAE, jitter"),
-        rrb.Vertical(
-            rrb.TimeSeriesView(origin=f"/{p}/link", name="Link"),
-            rrb.TextLogView(origin=f"/events/{vehicle_id}", name="Events"),
-            name="Link, events",
-        ),
-    )
+    positions = ("position/x", "position/y", "position/z")
     overview = rrb.Vertical(
-        view["position/x"], view["attitude"], view["thrust"], view["error"], name="Overview"
+        rrb.Horizontal(*(view(q) for q in positions)), view("attitude"), view("thrust"), view("error"),
+        name="Overview",
+    )
+    link = rrb.Grid(*(rrb.TimeSeriesView(origin=f"/{p}/{ls.path}", name=f"{ls.title} [{ls.unit}]")
+                      for ls in LINK_SERIES), events(), grid_columns=2, name="Link, events")
+    tabs = rrb.Tabs(
+        overview,
+        rrb.Vertical(view("reference_angles"), view("attitude"), name="Angles (fig. 5, 8-9)"),
+        rrb.Vertical(*(view(q) for q in positions), name="Position (fig. 7)"),
+        rrb.Vertical(view("thrust"), view("saturation"), name="Thrust (fig. 10)"),
+        rrb.Vertical(view("virtual_input/x"), view("virtual_input/y"), view("virtual_input/z"), name="u_q"),
+        rrb.Vertical(view("error"), view("iae"), view("timing"), name="Error, IAE, jitter"),
+        link,
+        name="Plots",
     )
     return rrb.Blueprint(
-        rrb.Horizontal(rrb.Vertical(scene, rrb.TextLogView(origin=f"/events/{vehicle_id}", name="Events"),
-                                    row_shares=[3, 1]),
-                       rrb.Tabs(overview, figures, name="Plots"), column_shares=[1, 1]),
+        rrb.Horizontal(rrb.Vertical(scene, events(), row_shares=[3, 1]), tabs, column_shares=[1, 1]),
         collapse_panels=True,
     )

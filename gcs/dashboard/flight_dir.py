@@ -10,6 +10,8 @@ What the .tlog holds is the wire, so a tick is rebuilt as far as the wire allows
 - u_q, lambda_q, saturation flags, fault, T_r: the tracker recomputed on that reference and state;
 - jitter: the tlog timestamps against the fixed-rate deadlines (0 for a lockstep flight); compute: NaN.
 If FLIGHT_DIR/flight.json exists (protocols.bus flight schema) it is the flight description.
+If FLIGHT_DIR/truth.csv exists (the emulator's ground truth, sitl flights), the true position at each
+tick's vehicle time is kept beside the ticks (shown after the flight only; never flown on).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from gcs.errors import GcsError
 from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
 from protocols.bus import FlightDescription, decode_flight
@@ -31,6 +35,7 @@ MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_SET_ATTITUDE_TARGET = 82
 NOT_TICK_PHASES = ("connect", "motors_off", "done")  # setpoints gcs fly sends without a TickSample
+PRE_FLIGHT_PHASES = ("connect", "preflight", "unlock")  # ticks before the vehicle flies on the tracker
 
 
 class FlightDirError(GcsError):
@@ -46,6 +51,16 @@ class RecordedFlight:
     links: list[LinkSample] = field(default_factory=list)
     flight: FlightDescription | None = None
     summary: dict[str, Any] = field(default_factory=dict)
+    truth_p_W: np.ndarray | None = None  # (len(ticks), 3): truth.csv at each tick's vehicle time, NaN outside
+
+    @property
+    def valid_from_s(self) -> float:
+        """Flight time of the first tick the tracker flew on a valid state: the end of the unlock (the
+        preflight window, motors off, the estimate still settling), i.e. the first take-off or track tick."""
+        for s in self.ticks:
+            if s.phase not in PRE_FLIGHT_PHASES:
+                return s.t_s
+        return self.ticks[0].t_s if self.ticks else 0.0
 
     @property
     def vehicle_id(self) -> str:
@@ -128,6 +143,29 @@ def read_links(path: Path) -> list[LinkSample]:
                 out.append(LinkSample(**json.loads(line)))
             except (ValueError, TypeError) as exc:
                 raise FlightDirError(f"{path}:{n}: not a link line ({exc})") from None
+    return out
+
+
+def read_truth(path: Path) -> np.ndarray | None:
+    """truth.csv (firmware_sim --truth-log): columns t_s (vehicle time), x_m, y_m, z_m, ...; None if absent."""
+    if not path.exists():
+        return None
+    try:
+        with path.open() as f:
+            header = f.readline().strip().split(",")
+            cols = [header.index(c) for c in ("t_s", "x_m", "y_m", "z_m")]
+            data = np.loadtxt(f, delimiter=",", usecols=cols, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise FlightDirError(f"{path}: not a truth log with t_s, x_m, y_m, z_m columns ({exc})") from None
+    return data
+
+
+def truth_at(truth: np.ndarray, vehicle_time_s: np.ndarray) -> np.ndarray:
+    """True positions (N, 3) at these vehicle times (linear interpolation; NaN outside the log)."""
+    t = truth[:, 0]
+    out = np.column_stack([np.interp(vehicle_time_s, t, truth[:, 1 + q], left=np.nan, right=np.nan)
+                           for q in range(3)])
+    out[~np.isfinite(vehicle_time_s)] = np.nan
     return out
 
 
@@ -244,8 +282,11 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
             ))
     if not ticks:
         raise FlightDirError(f"{flight_dir / 'flight.tlog'} holds no SET_ATTITUDE_TARGET: nothing was flown")
+    truth = read_truth(flight_dir / "truth.csv")
+    truth_p = None if truth is None or len(truth) < 2 else truth_at(
+        truth, np.array([s.vehicle_time_s for s in ticks], dtype=float))
     return RecordedFlight(ticks=ticks, events=events, links=read_links(flight_dir / "links.jsonl"), flight=flight,
-                          summary=summary)
+                          summary=summary, truth_p_W=truth_p)
 
 
 def replay(flight_dir: Path, target: Any, mission: Any = None) -> RecordedFlight:
@@ -253,7 +294,10 @@ def replay(flight_dir: Path, target: Any, mission: Any = None) -> RecordedFlight
     from gcs.dashboard.recorder import RerunDashboard
 
     rec = load_flight_dir(flight_dir, mission)
-    feed(rec, RerunDashboard(target, rec.vehicle_id, flight=rec.flight, blocking=True))
+    board = RerunDashboard(target, rec.vehicle_id, flight=rec.flight, blocking=True)
+    if rec.truth_p_W is not None:
+        board.publish_truth(rec.ticks, rec.truth_p_W)
+    feed(rec, board)
     return rec
 
 

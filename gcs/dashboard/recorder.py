@@ -16,21 +16,24 @@ import numpy as np
 
 from gcs.dashboard.blueprint import default_blueprint
 from gcs.dashboard.series import (
-    LINK_COUNTERS,
-    LINK_TIMES,
+    GREEN,
+    LINK_SERIES,
     SERIES,
     TICK_TIMELINE,
     TIMELINE,
+    TRUTH_SERIES,
+    LinkValues,
     RunningIAE,
     derive,
     plots_root,
+    truth_values,
     world_root,
 )
 from gcs.dashboard.target import ConnectGrpc, DashboardTarget, LoopbackServer, SaveRrd, ServeWeb, SpawnViewer
 from gcs.runtime.sample import LinkSample
 from gcs.telemetry.sink import QueuedSink
 from gcs.telemetry.worker import BackgroundWorker
-from protocols.bus import FlightDescription, check_vehicle_id, finite_or_nan
+from protocols.bus import FlightDescription, check_vehicle_id
 from protocols.frames import euler_zyx_to_quat_wxyz
 
 _LEVELS = {"phase": "INFO", "info": "INFO", "warning": "WARN", "failsafe": "ERROR", "error": "ERROR"}
@@ -65,7 +68,10 @@ class RerunDashboard(QueuedSink):
         self.target = target
         self._server: LoopbackServer | None = None
         rec = rr.RecordingStream(application_id, recording_id=recording_id or str(uuid.uuid4()))
-        bp = default_blueprint(vehicle_id)
+        # One blueprint per recording: the flight's (angle ranges from eps_c, eps_d) when it is known here,
+        # else sent by the worker with the flight description or, lacking one, before the first data.
+        bp = default_blueprint(vehicle_id, flight) if flight is not None else None
+        self._blueprint_sent = flight is not None
         if isinstance(target, SaveRrd):
             rec.save(str(target.path), default_blueprint=bp)
         elif isinstance(target, ServeWeb):
@@ -85,6 +91,7 @@ class RerunDashboard(QueuedSink):
         self._iae = RunningIAE()
         self._ticks: list[tuple[Any, ...]] = []
         self._links: list[LinkSample] = []
+        self._link_values = LinkValues()
         self._last_flush = time.monotonic()
         self._flush_period = flush_period_s
         self._max_rows = max_rows
@@ -105,6 +112,11 @@ class RerunDashboard(QueuedSink):
         self._worker.submit(("flight", flight))
 
     publish_flight = set_flight
+
+    def publish_truth(self, ticks: list[Any], truth_p_W: np.ndarray) -> None:
+        """The emulator's true positions at these ticks' vehicle times (after the flight: replay only;
+        the ground station never flies on truth): the true path in 3D, truth per axis, errors."""
+        self._worker.submit(("truth", (list(ticks), np.asarray(truth_p_W, dtype=float).reshape(-1, 3))))
 
     def close(self) -> None:
         """Flush everything queued, then disconnect (the .rrd file is complete after this); idempotent."""
@@ -127,8 +139,14 @@ class RerunDashboard(QueuedSink):
         return self._server
 
     # --- worker side -----------------------------------------------------------------------------
+    def _send_blueprint(self, flight: FlightDescription | None) -> None:
+        if not self._blueprint_sent:
+            self._blueprint_sent = True
+            self._rec.send_blueprint(default_blueprint(self.vehicle_id, flight), make_active=True, make_default=True)
+
     def _handle(self, item: tuple[str, Any]) -> None:
         kind, obj = item
+        self._send_blueprint(obj if kind == "flight" else None)
         if kind == "tick":
             self._ticks.append(obj)
             if len(self._ticks) >= self._max_rows:
@@ -145,12 +163,16 @@ class RerunDashboard(QueuedSink):
             self._links.append(obj)
         elif kind == "flight":
             self._log_scene(obj)
+        elif kind == "truth":
+            self._flush()
+            self._send_truth(*obj)
 
     def _maybe_flush(self) -> None:
         if time.monotonic() - self._last_flush >= self._flush_period:
             self._flush()
 
     def _finish(self) -> None:
+        self._send_blueprint(None)  # a recording that got nothing still carries the layout
         self._flush()
         self._rec.flush()
         self._rec.disconnect()
@@ -160,8 +182,8 @@ class RerunDashboard(QueuedSink):
         for s in SERIES:
             self._rec.log(f"{self._p}/{s.path}",
                           rr.SeriesLines(names=[c[0] for c in s.columns], colors=list(s.colors)), static=True)
-        self._rec.log(f"{self._p}/link/counters", rr.SeriesLines(names=list(LINK_COUNTERS)), static=True)
-        self._rec.log(f"{self._p}/link/times", rr.SeriesLines(names=list(LINK_TIMES)), static=True)
+        for ls in LINK_SERIES:
+            self._rec.log(f"{self._p}/{ls.path}", rr.SeriesLines(names=list(ls.fields)), static=True)
 
     def _log_scene(self, f: FlightDescription) -> None:
         rr, rec, w = self._rr, self._rec, self._w
@@ -224,7 +246,22 @@ class RerunDashboard(QueuedSink):
     def _send_links(self, links: list[LinkSample]) -> None:
         rr, rec = self._rr, self._rec
         idx = [rr.TimeColumn(TIMELINE, duration=np.array([x.t_s for x in links], dtype=float))]
-        counters = np.array([[getattr(x, c) for c in LINK_COUNTERS] for x in links], dtype=float)
-        times = np.array([[finite_or_nan(getattr(x, c)) for c in LINK_TIMES] for x in links], dtype=float)
-        rec.send_columns(f"{self._p}/link/counters", indexes=idx, columns=rr.Scalars.columns(scalars=counters))
-        rec.send_columns(f"{self._p}/link/times", indexes=idx, columns=rr.Scalars.columns(scalars=times))
+        rows = [self._link_values.values(x) for x in links]
+        for ls in LINK_SERIES:
+            data = np.array([r[ls.path] for r in rows], dtype=float)
+            rec.send_columns(f"{self._p}/{ls.path}", indexes=idx, columns=rr.Scalars.columns(scalars=data))
+
+    def _send_truth(self, ticks: list[Any], truth_p_W: np.ndarray) -> None:
+        rr, rec, n = self._rr, self._rec, len(ticks)
+        if n == 0:
+            return
+        ok = np.all(np.isfinite(truth_p_W), axis=1)
+        rec.log(f"{self._w}/truth", rr.LineStrips3D([truth_p_W[ok]], colors=[GREEN], radii=0.006,
+                                                    labels=["truth (emulator)"]), static=True)
+        idx = [rr.TimeColumn(TIMELINE, duration=np.fromiter((s.t_s for s in ticks), float, n)),
+               rr.TimeColumn(TICK_TIMELINE, sequence=np.fromiter((s.tick for s in ticks), np.int64, n))]
+        values = truth_values(ticks, truth_p_W)
+        for ts in TRUTH_SERIES:
+            rec.log(f"{self._p}/{ts.path}", rr.SeriesLines(names=list(ts.columns), colors=list(ts.colors)),
+                    static=True)
+            rec.send_columns(f"{self._p}/{ts.path}", indexes=idx, columns=rr.Scalars.columns(scalars=values[ts.path]))

@@ -1,7 +1,9 @@
 """`gcs report FLIGHT_DIR`: PNG figures as in the paper's figures 5-10 and an IAE table.
 
 matplotlib is an optional extra (`pip install flat-gcs[report]`); the figures are drawn from the
-same series as the dashboards (gcs.dashboard.series), in degrees for the angles as in the paper.
+same series as the dashboards (gcs.dashboard.series), in degrees for the angles as in the paper, from
+the first tick flown on a valid state, with the emulator's ground truth beside the estimate when the
+folder has truth.csv.
 """
 
 from __future__ import annotations
@@ -14,11 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from gcs.dashboard.flight_dir import RecordedFlight
-from gcs.dashboard.series import SERIES, RunningIAE, derive
+from gcs.dashboard.series import GREEN, SERIES, TRUTH_SERIES, RunningIAE, derive, truth_values
 from gcs.errors import GcsError
 from gcs.mission.model import Mission
 
-DEG_SERIES = ("reference_angles", "attitude")
 FIGURES: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("fig05_reference_angles.png", "Figure 5: reference angles, eps(t) and eps_d", ("reference_angles",)),
     ("fig06_path_3d.png", "Figure 6: flown path against the plan", ()),
@@ -28,8 +29,33 @@ FIGURES: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("u_virtual_inputs.png", "u_q against +-U_q (eq. 39-40)", ("virtual_input/x", "virtual_input/y",
                                                                    "virtual_input/z")),
     ("fig10_thrust.png", "Figure 10: T_r against the reference thrust and its limits", ("thrust",)),
-    ("error_iae_jitter.png", "Position error, running IAE and loop jitter", ("error", "iae", "timing")),
+    ("error_iae_jitter.png", "Position error, running IAE and loop timing", ("error", "iae", "timing")),
 )
+
+
+def thrust_ylim(data: np.ndarray, columns: tuple[str, ...]) -> tuple[float, float] | None:
+    """Figure 10's y range: T_r, T_ref and g +- dg with a margin, so the thrust is readable; T_limit
+    (about twice hover) stays out of the range and is named on the figure instead."""
+    cols = [j for j, c in enumerate(columns) if c != "T_limit"]
+    vals = data[:, cols]
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return None
+    lo, hi = float(vals.min()), float(vals.max())
+    pad = max(0.1 * (hi - lo), 0.2)
+    return lo - pad, hi + pad
+
+
+def _thrust_range(ax: object, data: np.ndarray, s: object) -> None:
+    names = tuple(c for c, _ in s.columns)
+    lim = thrust_ylim(data, names)
+    if lim is None:
+        return
+    ax.set_ylim(*lim)
+    t_limit = data[:, names.index("T_limit")]
+    if np.isfinite(t_limit).any() and np.nanmax(t_limit) > lim[1]:
+        ax.text(0.01, 0.95, f"T_limit = {np.nanmax(t_limit):.2f} m/s^2 (above the plot)", transform=ax.transAxes,
+                va="top", fontsize=7)
 
 
 @dataclass(frozen=True)
@@ -74,8 +100,26 @@ def iae_table(rec: RecordedFlight) -> list[IaeRow]:
     return rows
 
 
+def _timing_note(rec: RecordedFlight) -> str | None:
+    """What the jitter/compute panel cannot show for this flight, said on the figure."""
+    loop = rec.summary.get("loop") or {}
+    comp = loop.get("compute_us") or {}
+    live = (f"the loop's own compute time (summary.json): median {comp['median']:.0f} us, p99 {comp['p99']:.0f} us"
+            if isinstance(comp.get("median"), (int, float)) and isinstance(comp.get("p99"), (int, float))
+            else "compute time per tick is not in the flight record")
+    if rec.summary.get("clock", rec.summary.get("mode")) == "lockstep":
+        return ("lockstep: the loop waits for the vehicle's reply to each setpoint, so jitter is 0 by construction;\n"
+                + live)
+    return "compute time per tick is not in the tlog (NaN); " + live
+
+
 def write_report(rec: RecordedFlight, out_dir: Path) -> list[Path]:
-    """Write the PNG figures, iae.csv and iae.md into out_dir; return the paths written."""
+    """Write the PNG figures, iae.csv and iae.md into out_dir; return the paths written.
+
+    The figures start at the first tick flown on a valid state (rec.valid_from_s: after the unlock, whose
+    state is the estimate still settling on the ground); the emulator's ground truth (truth.csv) is drawn
+    beside the estimate where the folder has it.
+    """
     try:
         import matplotlib
 
@@ -84,20 +128,30 @@ def write_report(rec: RecordedFlight, out_dir: Path) -> list[Path]:
     except ImportError:
         raise GcsError("gcs report needs matplotlib: pip install 'flat-gcs[report]'") from None
     out_dir.mkdir(parents=True, exist_ok=True)
-    t, arrays = series_arrays(rec)
+    t_all, arrays_all = series_arrays(rec)
+    keep = t_all >= rec.valid_from_s - 1e-9
+    t = t_all[keep]
+    arrays = {k: v[keep] for k, v in arrays_all.items()}
+    ticks = [s for s, k in zip(rec.ticks, keep, strict=True) if k]
+    truth = None
+    if rec.truth_p_W is not None:
+        truth = {k: v[keep] for k, v in truth_values(rec.ticks, rec.truth_p_W).items()}
     by_path = {s.path: s for s in SERIES}
     written = []
     for name, title, paths in FIGURES:
         if not paths:
             fig = plt.figure(figsize=(7, 6))
             ax = fig.add_subplot(projection="3d")
-            p = np.array([s.p_W for s in rec.ticks])
+            p = np.array([s.p_W for s in ticks])
             if rec.flight is not None:
                 plan = np.asarray(rec.flight.plan_p_W)
                 ax.plot(plan[:, 0], plan[:, 1], plan[:, 2], "r--", label="plan")
                 wp = np.asarray(rec.flight.waypoints_W)
                 ax.scatter(wp[:, 0], wp[:, 1], wp[:, 2], c="r", marker="o", label="waypoints")
-            ax.plot(p[:, 0], p[:, 1], p[:, 2], "b-", label="flown")
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], "b-", label="flown (estimate)")
+            if truth is not None:
+                tp = np.column_stack([truth[f"position/{q}/truth"][:, 0] for q in "xyz"])
+                ax.plot(tp[:, 0], tp[:, 1], tp[:, 2], "-", color=np.array(GREEN) / 255.0, label="flown (truth)")
             ax.set_xlabel("x [m]")
             ax.set_ylabel("y [m]")
             ax.set_zlabel("z [m]")
@@ -108,12 +162,21 @@ def write_report(rec: RecordedFlight, out_dir: Path) -> list[Path]:
             for ax, path in zip(axes[:, 0], paths, strict=True):
                 s = by_path[path]
                 data = arrays[path]
-                scale, unit = (180.0 / math.pi, "deg") if path in DEG_SERIES else (1.0, s.unit)
+                if path == "timing" and (note := _timing_note(rec)) is not None:
+                    ax.text(0.01, 0.95, note, transform=ax.transAxes, va="top", fontsize=7,
+                            bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "grey"})
                 for j, (col, _) in enumerate(s.columns):
                     style = "--" if col.endswith("_ref") or col.startswith(("+", "-")) or col in (
                         "eps_d", "g-dg", "g+dg", "T_limit", "T_ref", "roll_r", "pitch_r") else "-"
-                    ax.plot(t, data[:, j] * scale, style, color=np.array(s.colors[j]) / 255.0, label=col, lw=1.2)
-                ax.set_ylabel(f"{path} [{unit}]")
+                    ax.plot(t, data[:, j], style, color=np.array(s.colors[j]) / 255.0, label=col, lw=1.2)
+                for ts in TRUTH_SERIES if truth is not None else ():
+                    if ts.path.rsplit("/", 1)[0] == path:
+                        for j, col in enumerate(ts.columns):
+                            ax.plot(t, truth[ts.path][:, j], "-", color=np.array(ts.colors[j]) / 255.0, label=col,
+                                    lw=1.0)
+                if path == "thrust":
+                    _thrust_range(ax, data, s)
+                ax.set_ylabel(f"{path} [{s.unit}]")
                 ax.grid(alpha=0.3)
                 ax.legend(loc="upper right", fontsize=7, ncol=4)
             axes[-1, 0].set_xlabel("flight time [s]")

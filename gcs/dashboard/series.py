@@ -1,7 +1,8 @@
 """The dashboard's time series: entity paths, column names and how each column comes from a tick.
 
 Pure (no rerun import), shared by the live logger, the replay and the static report, so all three
-show the same figures (the paper's figures 5-10, section 5). World z-up, SI units (rad, m, m/s^2, s).
+show the same figures (the paper's figures 5-10, section 5). World z-up, SI units (m, m/s^2, s), except
+the angles of figures 5 and 8-9, which are plotted in degrees as in the paper (DEG_PER_RAD).
 """
 
 from __future__ import annotations
@@ -10,12 +11,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from gcs.flatness import acc_vector, pitch_from_acc, roll_from_acc, thrust_from_acc, z4_from_yaw
 from protocols.bus import FlightDescription
 
 TIMELINE = "flight_time"  # duration, seconds of flight time (0 = start of tracking the plan)
 TICK_TIMELINE = "tick"  # sequence, loop tick index
 _Z4_YAW0 = z4_from_yaw(0.0)  # the reference is drawn for yaw 0 (figure 5)
+DEG_PER_RAD = 180.0 / math.pi  # the angle series are in degrees (the paper's figures and the summary)
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,10 @@ def _lim(fn: Callable[[FlightDescription], float]) -> Getter:
     return lambda _s, _d, f: _NAN if f is None else fn(f)
 
 
+def _deg(fn: Getter) -> Getter:
+    return lambda s, d, f: fn(s, d, f) * DEG_PER_RAD
+
+
 @dataclass(frozen=True)
 class Series:
     """One multi-column scalar entity (one TimeSeriesView)."""
@@ -111,25 +119,25 @@ _PZ, _VZ = _axis_series(2, "z")
 
 SERIES: tuple[Series, ...] = (
     Series(
-        "reference_angles", "Figure 5: reference angles against eps(t) and eps_d", "rad",
+        "reference_angles", "Figure 5: reference angles against eps(t) and eps_d", "deg",
         (
-            ("roll_ref", lambda _s, d, _f: d.roll_ref),
-            ("pitch_ref", lambda _s, d, _f: d.pitch_ref),
-            ("eps", lambda s, _d, _f: s.eps_ref),
-            ("eps_d", _lim(lambda f: f.eps_d)),
+            ("roll_ref", _deg(lambda _s, d, _f: d.roll_ref)),
+            ("pitch_ref", _deg(lambda _s, d, _f: d.pitch_ref)),
+            ("eps", _deg(lambda s, _d, _f: s.eps_ref)),
+            ("eps_d", _deg(_lim(lambda f: f.eps_d))),
         ),
         (RED, GREEN, BLUE, BLACK),
     ),
     Series(
-        "attitude", "Figures 8-9: roll, pitch, yaw against roll_r, pitch_r and +-eps_c", "rad",
+        "attitude", "Figures 8-9: roll, pitch, yaw against roll_r, pitch_r and +-eps_c", "deg",
         (
-            ("roll", lambda s, _d, _f: s.roll),
-            ("pitch", lambda s, _d, _f: s.pitch),
-            ("yaw", lambda s, _d, _f: s.yaw),
-            ("roll_r", lambda s, _d, _f: s.roll_r),
-            ("pitch_r", lambda s, _d, _f: s.pitch_r),
-            ("+eps_c", _lim(lambda f: f.eps_c)),
-            ("-eps_c", _lim(lambda f: -f.eps_c)),
+            ("roll", _deg(lambda s, _d, _f: s.roll)),
+            ("pitch", _deg(lambda s, _d, _f: s.pitch)),
+            ("yaw", _deg(lambda s, _d, _f: s.yaw)),
+            ("roll_r", _deg(lambda s, _d, _f: s.roll_r)),
+            ("pitch_r", _deg(lambda s, _d, _f: s.pitch_r)),
+            ("+eps_c", _deg(_lim(lambda f: f.eps_c))),
+            ("-eps_c", _deg(_lim(lambda f: -f.eps_c))),
         ),
         (RED, GREEN, BLUE, ORANGE, PURPLE, GREY, GREY),
     ),
@@ -174,8 +182,79 @@ SERIES: tuple[Series, ...] = (
     ),
 )
 
-LINK_COUNTERS = ("frames_in", "frames_out", "frames_lost", "bad_frames", "signing")  # signing: 1 = MAVLink 2 signing on
-LINK_TIMES = ("rtt_s", "clock_offset_s")
+@dataclass(frozen=True)
+class LinkSeries:
+    """One link plot: LinkSample fields that share a unit and a scale (one TimeSeriesView each)."""
+
+    path: str  # relative to plots/<vehicle>/
+    title: str
+    unit: str
+    fields: tuple[str, ...]  # LinkSample field names (clock_offset_s: its change since the first measurement)
+
+
+LINK_SERIES: tuple[LinkSeries, ...] = (
+    LinkSeries("link/frames", "Link: frames in and out (cumulative)", "frames", ("frames_in", "frames_out")),
+    LinkSeries("link/faults", "Link: frames lost and bad (cumulative)", "frames", ("frames_lost", "bad_frames")),
+    LinkSeries("link/rtt", "Link: TIMESYNC round trip", "s", ("rtt_s",)),
+    LinkSeries("link/clock_offset", "Link: change of the vehicle clock offset since the first TIMESYNC", "s",
+               ("clock_offset_s",)),
+    LinkSeries("link/signing", "Link: MAVLink 2 signing on (1) or off (0)", "1", ("signing",)),
+)
+
+
+class LinkValues:
+    """A LinkSample's plotted values per LinkSeries. The clock offset (vehicle boot clock minus the
+    ground station's Unix clock, about -1.8e9 s) is shown as its change since the first finite value:
+    its drift is what matters, and an axis at -1.8e9 s cannot show it."""
+
+    def __init__(self) -> None:
+        self.offset0_s: float | None = None
+
+    def values(self, x: object) -> dict[str, list[float]]:
+        """{series path: values} of one LinkSample (None -> NaN)."""
+        off = getattr(x, "clock_offset_s", None)
+        if off is not None and math.isfinite(off) and self.offset0_s is None:
+            self.offset0_s = float(off)
+        out = {}
+        for ls in LINK_SERIES:
+            row = []
+            for name in ls.fields:
+                v = getattr(x, name)
+                if name == "clock_offset_s":
+                    v = None if v is None or self.offset0_s is None else v - self.offset0_s
+                row.append(_NAN if v is None or not math.isfinite(float(v)) else float(v))
+            out[ls.path] = row
+        return out
+
+
+@dataclass(frozen=True)
+class TruthSeries:
+    """A series from the emulator's ground truth (truth.csv, sitl flights), drawn after the flight only:
+    the ground station never flies on it. Child entities of the estimate's plots, so they share a view."""
+
+    path: str
+    columns: tuple[str, ...]
+    colors: tuple[tuple[int, int, int], ...]
+
+
+TRUTH_SERIES: tuple[TruthSeries, ...] = (
+    TruthSeries("position/x/truth", ("x_truth",), (GREEN,)),
+    TruthSeries("position/y/truth", ("y_truth",), (GREEN,)),
+    TruthSeries("position/z/truth", ("z_truth",), (GREEN,)),
+    TruthSeries("error/truth", ("error_truth", "estimator_error"), (GREEN, ORANGE)),
+)
+
+
+def truth_values(ticks: list[object], truth_p_W: np.ndarray) -> dict[str, np.ndarray]:
+    """{TruthSeries path: (N, k) array} for ticks and the true positions at their vehicle times (N, 3):
+    q_truth per axis, ||xi_ref - xi_truth|| (the real tracking error) and ||xi_est - xi_truth|| (the
+    estimator's error, which an estimate-only plot hides)."""
+    p = np.asarray(truth_p_W, dtype=float).reshape(-1, 3)
+    ref = np.array([s.p_ref_W for s in ticks], dtype=float).reshape(-1, 3)
+    est = np.array([s.p_W for s in ticks], dtype=float).reshape(-1, 3)
+    out: dict[str, np.ndarray] = {f"position/{q}/truth": p[:, i : i + 1] for i, q in enumerate("xyz")}
+    out["error/truth"] = np.column_stack([np.linalg.norm(ref - p, axis=1), np.linalg.norm(est - p, axis=1)])
+    return out
 
 
 def plots_root(vehicle_id: str) -> str:
@@ -193,8 +272,9 @@ def series_entities(vehicle_id: str) -> tuple[str, ...]:
     return tuple(f"/{plots_root(vehicle_id)}/{s.path}" for s in SERIES)
 
 
-def entity_rows(vehicle_id: str, n_ticks: int, n_events: int, n_links: int) -> dict[str, int]:
-    """Rows each entity holds in a recording of a flight (static rows included): what tests check."""
+def entity_rows(vehicle_id: str, n_ticks: int, n_events: int, n_links: int, *, truth: bool = False) -> dict[str, int]:
+    """Rows each entity holds in a recording of a flight (static rows included): what tests check.
+    truth: the recording holds the emulator's ground truth (replay of a sitl flight folder)."""
     w, p = world_root(vehicle_id), plots_root(vehicle_id)
     rows = {
         "/world": 1,  # ViewCoordinates
@@ -209,6 +289,10 @@ def entity_rows(vehicle_id: str, n_ticks: int, n_events: int, n_links: int) -> d
     }
     for e in series_entities(vehicle_id):
         rows[e] = n_ticks + 1  # + the static SeriesLines (names, colors)
-    rows[f"/{p}/link/counters"] = n_links + 1
-    rows[f"/{p}/link/times"] = n_links + 1
+    for ls in LINK_SERIES:
+        rows[f"/{p}/{ls.path}"] = n_links + 1
+    if truth:
+        rows[f"/{w}/truth"] = 1  # the true path, one static line strip
+        for ts in TRUTH_SERIES:
+            rows[f"/{p}/{ts.path}"] = n_ticks + 1
     return rows

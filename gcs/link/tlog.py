@@ -4,11 +4,16 @@ Each record is an 8-byte big-endian unsigned timestamp (microseconds since the U
 the raw frame bytes, exactly what pymavlink's ``mavlogdump.py`` and MAVProxy read. Every write is
 flushed to the operating system, so the file is complete up to the last frame even if the process
 is killed.
+
+The stamps are the link's wall clock, except where ``use_clock`` gives the writer its own: a lockstep
+flight runs faster than real time, so `gcs fly` stamps its frames with the Unix time of the start plus
+the vehicle's time, and third-party tools (mavsummarize, MAVExplorer) see the flight's real duration.
 """
 
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,11 +34,19 @@ class TlogWriter:
         except OSError as e:
             raise LinkError(f"cannot write the telemetry log {str(self.path)!r}: {e.strerror or e}") from None
         self.records = 0
+        self._now_us: Callable[[], float] | None = None
+
+    def use_clock(self, now_us: Callable[[], float]) -> None:
+        """Stamp every later record with now_us() [us since the Unix epoch] instead of the time the caller
+        passes (lockstep: the start's Unix time plus the vehicle's time)."""
+        self._now_us = now_us
 
     def write(self, raw_frame: bytes, unix_time_us: int) -> None:
         """One record: timestamp [us since the Unix epoch] + the frame; flushed at once."""
         if self._f.closed:
             return
+        if self._now_us is not None:
+            unix_time_us = int(self._now_us())
         self._f.write(_TS.pack(max(0, int(unix_time_us))) + bytes(raw_frame))
         self._f.flush()
         self.records += 1

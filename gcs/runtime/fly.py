@@ -31,6 +31,7 @@ from gcs.planning import plan_mission
 from gcs.planning.plan_file import write_plan
 from gcs.runtime.clock import Clock, LockstepClock, WallClock
 from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
+from gcs.runtime.link_log import LinkLog
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
 from protocols.loco_room import anchors_arg
@@ -249,6 +250,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
 
     # Telemetry opens before the link: a bad Zenoh config or a port in use fails before anything flies.
     sinks = open_sinks(request, folder, progress)
+    link_log = LinkLog()  # links.jsonl: the link statistics, for gcs replay
     try:
         description = flight_description_from_result(result, request.vehicle_id)
         (folder / "flight.json").write_bytes(encode_flight(description))
@@ -267,15 +269,19 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     try:
         link = open_link(url, tlog_path=folder / "flight.tlog", sitl_options=sitl,
                          connect_timeout_s=request.connect_timeout_s, signing=signing)
+        if lockstep and link.tlog is not None:  # vehicle time in the tlog, so tools see the flight's duration
+            unix0_us = link.clock() * 1e6
+            link.tlog.use_clock(lambda: unix0_us + clock.now() * 1e6)
         def checkpoint(t_s: float) -> None:
             snap = Outcome(exit_code=1, reason=f"in flight (record written at flight time {t_s:.2f} s)")
             _write_json(folder / "summary.json", _summary(
                 flown, url, lockstep, sitl, False, snap, figures, runner, link, result,
                 time.monotonic() - wall_start, folder))
             _write_events(folder, runner)  # a killed ground station still leaves its events up to here
+            link_log.write(folder)
 
         with sigint_flag() as interrupted:
-            runner = FlightRunner(link, profile, tracker, clock, options, figures, sinks=sinks.sinks,
+            runner = FlightRunner(link, profile, tracker, clock, options, figures, sinks=[*sinks.sinks, link_log],
                                   progress=progress, interrupted=interrupted, checkpoint=checkpoint)
             outcome = runner.run()
     except GcsError as exc:
@@ -293,6 +299,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         summary["telemetry"] = {"sinks": sink_stats}
         _write_json(folder / "summary.json", summary)
         _write_events(folder, runner)
+        link_log.write(folder)
     g = summary["guarantees"]
     truth = summary.get("iae_truth")
     progress(f"{outcome.reason}: IAE {summary['iae']:.4f} m s (estimate)"

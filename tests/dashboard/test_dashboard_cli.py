@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from blueprint_read import views_without_data
 from rrd_read import rrd_rows
 
 from gcs.dashboard.series import entity_rows
@@ -60,3 +61,4 @@ def test_gcs_dashboard_records_a_flight_from_the_bus(flight, live_rrd, rerun_hom
     rows = rrd_rows(out)
     assert dict(rows) == entity_rows("cf1", 2000, 4, 20)
     assert set(rows) == set(rrd_rows(live_rrd))
+    assert views_without_data(out) == []  # saved from the bus: every view of its blueprint has data

@@ -8,7 +8,9 @@ import json
 import socket
 from pathlib import Path
 
+import numpy as np
 import pytest
+from blueprint_read import views_without_data
 from rrd_read import rrd_rows
 
 import gcs.runtime.fly as fly_mod
@@ -69,6 +71,27 @@ def test_lockstep_flight_rrd_has_every_entity_with_the_expected_rows(lockstep_fl
     rows = rrd_rows(f["live"])
     assert dict(rows) == entity_rows("cf1", n_ticks, len(events), n_links)
     assert rows["/world/cf1/vehicle"] == n_ticks > 2600
+    assert views_without_data(f["live"]) == []  # recorded while flying: every view of its blueprint has data
+
+
+def test_lockstep_tlog_is_stamped_with_vehicle_time(lockstep_flight):
+    """A lockstep flight runs ~10x faster than real time; its tlog carries the vehicle's time, so
+    third-party tools (pymavlink's mavsummarize) see the flight's real duration."""
+    import re
+    import subprocess
+    import sys
+
+    f = lockstep_flight
+    stamps = [ts for ts, _ in read_tlog(f["folder"] / "flight.tlog")]
+    boot = [m.time_boot_ms for _, m in read_tlog(f["folder"] / "flight.tlog") if m.get_type() == "ATTITUDE"]
+    assert np.all(np.diff(stamps) >= 0)
+    span_s, vehicle_s = (stamps[-1] - stamps[0]) / 1e6, (boot[-1] - boot[0]) / 1e3
+    assert span_s == pytest.approx(vehicle_s, abs=0.1)
+    out = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavsummarize", "--dialect", "common",
+                          str(f["folder"] / "flight.tlog")], capture_output=True,
+                         text=True, timeout=120, check=True).stdout
+    mm, ss = map(int, re.search(r"Total time \(mm:ss\):\s+(\d+):(\d+)", out).groups())
+    assert abs(60 * mm + ss - span_s) <= 1.0
 
 
 def test_lockstep_flight_reaches_a_subscriber_in_order(lockstep_flight):
@@ -89,10 +112,13 @@ def test_replay_of_the_lockstep_flight_matches_the_live_recording(lockstep_fligh
     out = tmp_path / "replay.rrd"
     assert main(["replay", str(f["folder"]), "--rrd", str(out), "--mission", str(MISSION)]) == 0
     live, rep = rrd_rows(f["live"]), rrd_rows(out)
-    # gcs fly writes no links.jsonl: the link plots hold only their static style row in the replay
-    assert set(rep) == set(live)
-    assert {e: n for e, n in rep.items() if n != live[e]} == {"/plots/cf1/link/counters": 1,
-                                                              "/plots/cf1/link/times": 1}
+    n_ticks = live["/world/cf1/vehicle"]
+    n_links = sum(1 for _ in (f["folder"] / "links.jsonl").open())
+    # gcs fly writes links.jsonl, so the link plots are as flown; the replay adds the emulator's truth.csv
+    assert n_links == sum(1 for m in f["received"] if m.kind == "link")
+    truth = {e: n for e, n in entity_rows("cf1", n_ticks, 0, 0, truth=True).items() if "truth" in e}
+    assert dict(rep) == {**live, **truth}
+    assert views_without_data(out) == []
     # the rebuilt ticks carry the loop's phases and the loop's IAE
     rec = load_flight_dir(f["folder"], load_mission(MISSION))
     summary = json.loads((f["folder"] / "summary.json").read_text())

@@ -19,7 +19,7 @@ def test_every_entity_has_the_expected_rows(live_rrd, flight):
     assert rows["/world/cf1/vehicle"] == rows["/world/cf1/flown"] == 2000
     assert rows["/plots/cf1/attitude"] == 2001  # 2000 ticks + the static series names
     assert rows["/events/cf1"] == 4
-    assert rows["/plots/cf1/link/counters"] == 21
+    assert rows["/plots/cf1/link/frames"] == rows["/plots/cf1/link/clock_offset"] == 21
     assert len(series_entities("cf1")) == len(SERIES) == 13
 
 

@@ -45,10 +45,12 @@ def test_report_series_are_the_dashboard_series(flight_folder):
     t, arrays = series_arrays(rec)
     assert len(t) == 2000
     assert arrays["attitude"].shape == (2000, 7)
-    # +-eps_c columns are the design's 8 degrees, the thrust limit 20.18 m/s^2
-    assert np.allclose(arrays["attitude"][:, 5], math.radians(8.0))
+    # angles in degrees (as the paper plots them): +-eps_c columns are the design's 8 degrees; the thrust
+    # limit 20.18 m/s^2
+    assert np.allclose(arrays["attitude"][:, 5], 8.0)
+    assert np.allclose(arrays["attitude"][:, 0], [math.degrees(s.roll) for s in rec.ticks])
     assert np.allclose(arrays["thrust"][:, 4], 20.18)
-    assert np.all(np.abs(arrays["attitude"][:, 3]) <= math.radians(8.0))
+    assert np.all(np.abs(arrays["attitude"][:, 3]) <= 8.0)
     assert np.all(np.abs(arrays["virtual_input/y"][:, 0]) <= arrays["virtual_input/y"][:, 2] + 1e-12)
     iae = arrays["iae"][:, 0]
     assert np.all(np.diff(iae) >= 0)
