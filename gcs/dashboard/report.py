@@ -12,6 +12,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -100,7 +101,20 @@ def iae_table(rec: RecordedFlight) -> list[IaeRow]:
     return rows
 
 
-def _timing_note(rec: RecordedFlight) -> str | None:
+def figure_data(rec: RecordedFlight) -> tuple[np.ndarray, dict[str, np.ndarray], list[Any],
+                                               dict[str, np.ndarray] | None]:
+    """What the figures draw: flight time, the series, the ticks and the truth series (None without
+    truth.csv), from the first tick flown on a valid state (rec.valid_from_s) on."""
+    t_all, arrays_all = series_arrays(rec)
+    keep = t_all >= rec.valid_from_s - 1e-9
+    ticks = [s for s, k in zip(rec.ticks, keep, strict=True) if k]
+    truth = None
+    if rec.truth_p_W is not None:
+        truth = {k: v[keep] for k, v in truth_values(rec.ticks, rec.truth_p_W).items()}
+    return t_all[keep], {k: v[keep] for k, v in arrays_all.items()}, ticks, truth
+
+
+def _timing_note(rec: RecordedFlight) -> str:
     """What the jitter/compute panel cannot show for this flight, said on the figure."""
     loop = rec.summary.get("loop") or {}
     comp = loop.get("compute_us") or {}
@@ -128,14 +142,7 @@ def write_report(rec: RecordedFlight, out_dir: Path) -> list[Path]:
     except ImportError:
         raise GcsError("gcs report needs matplotlib: pip install 'flat-gcs[report]'") from None
     out_dir.mkdir(parents=True, exist_ok=True)
-    t_all, arrays_all = series_arrays(rec)
-    keep = t_all >= rec.valid_from_s - 1e-9
-    t = t_all[keep]
-    arrays = {k: v[keep] for k, v in arrays_all.items()}
-    ticks = [s for s, k in zip(rec.ticks, keep, strict=True) if k]
-    truth = None
-    if rec.truth_p_W is not None:
-        truth = {k: v[keep] for k, v in truth_values(rec.ticks, rec.truth_p_W).items()}
+    t, arrays, ticks, truth = figure_data(rec)
     by_path = {s.path: s for s in SERIES}
     written = []
     for name, title, paths in FIGURES:
@@ -162,8 +169,8 @@ def write_report(rec: RecordedFlight, out_dir: Path) -> list[Path]:
             for ax, path in zip(axes[:, 0], paths, strict=True):
                 s = by_path[path]
                 data = arrays[path]
-                if path == "timing" and (note := _timing_note(rec)) is not None:
-                    ax.text(0.01, 0.95, note, transform=ax.transAxes, va="top", fontsize=7,
+                if path == "timing":
+                    ax.text(0.01, 0.95, _timing_note(rec), transform=ax.transAxes, va="top", fontsize=7,
                             bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "grey"})
                 for j, (col, _) in enumerate(s.columns):
                     style = "--" if col.endswith("_ref") or col.startswith(("+", "-")) or col in (

@@ -140,3 +140,29 @@ def test_the_flight_folder_replays_its_whole_profile_without_the_mission_file(lo
     assert alone.flight.eps_d == with_mission.flight.eps_d
     landing = [t for t in alone.ticks if t.phase == "land"]
     assert landing[-1].p_ref_W[2] == pytest.approx(settings["floor_z_m"], abs=0.05)  # the reference lands
+
+
+def test_report_starts_at_the_first_valid_state_and_draws_the_truth(lockstep_flight, tmp_path):
+    """The unlock's ticks (motors off, the estimate settling on the ground) are left out of the figures;
+    truth.csv gives the true path and the real tracking error, whose integral is the summary's iae_truth."""
+    pytest.importorskip("matplotlib")
+    from gcs.dashboard.report import FIGURES, figure_data, write_report
+
+    f = lockstep_flight
+    rec = load_flight_dir(f["folder"])
+    assert rec.ticks[0].phase == "unlock"
+    first_flown = next(s for s in rec.ticks if s.phase == "takeoff")
+    assert rec.valid_from_s == first_flown.t_s
+    t, arrays, ticks, truth = figure_data(rec)
+    assert t[0] == first_flown.t_s
+    assert {s.phase for s in ticks} == {"takeoff", "settle", "track", "hover", "land"}
+    assert len(t) == len(ticks) == arrays["error"].shape[0] == truth["error/truth"].shape[0]
+    assert np.isfinite(truth["position/x/truth"]).all()
+    # perfect sensing: the estimate is the truth to within a few millimetres
+    assert np.nanmax(truth["error/truth"][:, 1]) < 0.02
+    summary = json.loads((f["folder"] / "summary.json").read_text())
+    w = (t >= summary["iae_window_s"][0] - 1e-9) & (t < summary["iae_window_s"][1] - 1e-9)
+    period = 1.0 / summary["loop"]["rate_hz"]
+    assert float(np.sum(truth["error/truth"][w, 0]) * period) == pytest.approx(summary["iae_truth"], rel=1e-3)
+    written = write_report(rec, tmp_path / "report")
+    assert {p.name for p in written} >= {name for name, _, _ in FIGURES}
