@@ -171,6 +171,8 @@ class Checker:
                 self.fail(node, path, show(node), "is not a valid number", "write a plain decimal number")
             if node.tag == STR and node.style is None and PLAIN_EXP_NUMBER.match(node.value):
                 return float(node.value.replace("_", ""))
+            if node.tag == STR and node.style is None:  # an unquoted word such as nan, inf, ten
+                self.fail(node, path, show(node), "is not a number", "write a finite decimal number, e.g. 0.5")
             if node.tag == STR:
                 self.fail(node, path, show(node), "must be a number, not a string", "write the number without quotes")
         raise self.error(node, path, show(node), f"must be a number, not {kind(node)}", "write a plain number")

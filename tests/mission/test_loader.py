@@ -223,7 +223,14 @@ CASES = [
         replace_once(P, "rate_hz: 100", "rate_hz: fast"),
         "tracker.rate_hz",
         "rate_hz",
-        ["not a string"],
+        ["is not a number", "write a finite decimal number"],
+    ),
+    (
+        "unquoted-nan-not-number",  # plain nan is a YAML string; it was written without quotes
+        replace_once(P, "eps_d_deg: 5", "eps_d_deg: nan"),
+        "limits.eps_d_deg",
+        "eps_d_deg",
+        ["= nan: is not a number", "write a finite decimal number"],
     ),
     ("null-not-number", replace_once(P, "hover_s: 5", "hover_s:"), "flight.hover_s", "hover_s", ["not null"]),
     (
