@@ -10,6 +10,29 @@ from pathlib import Path
 from gcs.errors import GcsError
 
 
+def check_out_file(path: Path, option: str) -> None:
+    """A file the command will write: its folder must exist and be writable (checked before the work)."""
+    import os
+
+    folder = path.parent
+    if not folder.is_dir():
+        raise GcsError(f"{option} {path}: the folder {folder} does not exist; create it or choose another path")
+    if not os.access(folder, os.W_OK):
+        raise GcsError(f"{option} {path}: the folder {folder} is not writable; choose another path")
+    if path.is_dir():
+        raise GcsError(f"{option} {path} is a folder; give a file name, e.g. {path / 'plan.json'}")
+
+
+def gcs_version() -> str:
+    """The installed distribution's version (pyproject.toml), or 'unknown' when run from a bare checkout."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("flat-gcs")
+    except PackageNotFoundError:
+        return "unknown"
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """`gcs plan MISSION [--out plan.json]`: plan, verify, design; exit 0 only if verified."""
     from gcs.mission import load_mission
@@ -17,6 +40,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from gcs.planning.plan_file import write_plan
     from gcs.planning.report_text import format_report
 
+    if args.out is not None:
+        check_out_file(args.out, "--out")
     mission = load_mission(args.mission)
     if args.mode:
         from dataclasses import replace
@@ -41,7 +66,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         lockstep=args.lockstep, connect_timeout_s=args.connect_timeout, key_file=args.key, unsigned=args.unsigned,
         telemetry=args.telemetry == "on", zenoh_config=args.zenoh_config, zenoh_listen=args.zenoh_listen,
         zenoh_connect=tuple(args.zenoh_connect), dashboard=args.dashboard, rrd=args.rrd,
-        wait_dashboard_s=args.wait_dashboard,
+        wait_dashboard_s=args.wait_dashboard, serve_ports=(args.grpc_port, args.web_port),
     )
     return fly(request, progress=lambda line: print(line, flush=True))
 
@@ -175,6 +200,7 @@ def _add_dashboard_commands(sub: argparse._SubParsersAction) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gcs", description="Flat-trajectory ground station for nano quadcopters")
+    parser.add_argument("--version", action="version", version=f"gcs (flat-gcs) {gcs_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("plan", help="plan a mission offline, verify it densely and design the tracker bounds")
     p.add_argument("mission", type=Path, help="mission file (YAML, docs/mission-file.md)")
@@ -205,6 +231,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--zenoh-config", type=Path, default=None, metavar="FILE", help="a Zenoh JSON5 config, used as is")
     f.add_argument("--dashboard", nargs="?", const="spawn", choices=("spawn", "serve"), default=None,
                    help="show the flight live in Rerun: spawn a viewer (default) or serve the web viewer on loopback")
+    f.add_argument("--web-port", type=int, default=9090, help="--dashboard serve: web viewer port on 127.0.0.1")
+    f.add_argument("--grpc-port", type=int, default=9876, help="--dashboard serve: gRPC port on 127.0.0.1")
     f.add_argument("--rrd", action="store_true", help="also save the dashboard recording as FLIGHT/flight.rrd")
     f.add_argument("--wait-dashboard", type=float, default=0.0, metavar="S",
                    help="wait up to S seconds for a `gcs dashboard` (a bus subscriber) before connecting")

@@ -62,6 +62,7 @@ class FlyRequest:
     wait_dashboard_s: float = 0.0  # wait up to this long for a bus subscriber before connecting
     key_file: Path | None = None  # MAVLink 2 signing key; None: the mission's link.key_file (sitl: ephemeral)
     unsigned: bool = False  # sitl only: no signing (the default is an ephemeral key per flight)
+    serve_ports: tuple[int, int] = (9876, 9090)  # --dashboard serve: (gRPC, web viewer) ports on 127.0.0.1
 
 
 def flight_dir(request: FlyRequest, name: str, wall: Callable[[], float] = time.time) -> Path:
@@ -125,6 +126,20 @@ def _write_events(folder: Path, runner: FlightRunner | None) -> None:
     tmp.replace(folder / "events.jsonl")
 
 
+def check_link_support(scheme: str, url: str) -> None:
+    """A link whose optional library is missing fails here, before planning and before "flying ..."."""
+    import importlib.util
+
+    if scheme != "serial":
+        return
+    try:
+        found = importlib.util.find_spec("serial") is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise LinkError(f"link {url!r} needs pyserial, which is not installed: pip install 'flat-gcs[serial]'")
+
+
 def telemetry_config(request: FlyRequest) -> Any:
     """The Zenoh configuration the request asks for, or None with telemetry off."""
     from gcs.telemetry.config import TelemetryConfig, loopback_endpoint
@@ -155,7 +170,7 @@ def open_sinks(request: FlyRequest, folder: Path, progress: Callable[[str], None
 
     def attempt(cfg: Any) -> Any:
         return FlightSinks.open(request.vehicle_id, folder, zenoh=cfg, dashboard=request.dashboard,  # type: ignore[arg-type]
-                                rrd=request.rrd)
+                                rrd=request.rrd, serve_ports=request.serve_ports)
 
     explicit = request.zenoh_listen is not None or request.zenoh_config is not None
     try:
@@ -194,6 +209,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     url = request.link_url or mission.link.url
     spec = parse_link_url(url)
     is_sitl = spec.scheme == "sitl"
+    check_link_support(spec.scheme, url)
     if request.range_noise_std_m is not None and not is_sitl:
         raise LinkError(f"--range-noise-std sets the emulator's Loco noise; it needs the sitl link, not {url!r}")
     signing, key_for_vehicle = _signing_for(request, mission, is_sitl, tmp)
@@ -251,6 +267,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     # Telemetry opens before the link: a bad Zenoh config or a port in use fails before anything flies.
     sinks = open_sinks(request, folder, progress)
     link_log = LinkLog()  # links.jsonl: the link statistics, for gcs replay
+    if "rerun-web" in sinks.names:
+        progress(f"web viewer: {sinks.sinks[sinks.names.index('rerun-web')].server.web_url}")
     try:
         description = flight_description_from_result(result, request.vehicle_id)
         (folder / "flight.json").write_bytes(encode_flight(description))
