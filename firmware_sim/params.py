@@ -1,4 +1,4 @@
-"""Every number of the emulator, with its unit and source (../shared/reference/crazyflie-facts.md).
+"""Every number of the emulator, with its unit and source (docs/sources.md: FW = bitcraze/crazyflie-firmware 2026.08).
 
 Frozen dataclasses; a run takes one ``SimConfig``. Nothing here is mutable: a MAVLink PARAM_SET
 makes a new gains/noise object with ``dataclasses.replace`` and hands it to the vehicle.

@@ -1,7 +1,7 @@
 """The meaning of the Crazyflie's 16-bit thrust command.
 
 Per motor, the force produced by command c in 0..65535 follows the Förster 2015 identification
-(crazyflie-facts.md):  F(c) [N] = A c^2 + B c + C. The four motors get the same c in hover, so the
+(docs/sources.md):  F(c) [N] = A c^2 + B c + C. The four motors get the same c in hover, so the
 normalized thrust of eq. (2) is T = 4 F(c) / m [m/s^2].
 
 With this curve the paper's T_limit = 20.18 m/s^2 at c = 65535 corresponds to a vehicle of 31.66 g

@@ -1,6 +1,6 @@
 """Bound design of section 4.2: existence conditions (52)-(53) and the choice of U by problem (51).
 
-The choice where (51) leaves freedom (documented in docs/bound-design.md):
+The choice where (51) leaves freedom (documented in docs/planner.md, "bound design"):
 (46) is strict (U_q > max |q_ddot_ref|), so the supremum of (51) is not attained. We require a minimum
 corrective authority instead, U_q >= max |q_ddot_ref| + lambda_min with lambda_min = max(rho max |q_ddot_ref|,
 lambda_floor) (rho = 2 %, lambda_floor = 0.01 m/s^2: the paper's Table 2 value U_x = 0.7168 is 2 % above a

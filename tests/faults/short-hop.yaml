@@ -1,4 +1,4 @@
-# The seed paper's mission (reference/paper-flat-trajectory-tracking.md), value by value:
+# The seed paper's mission (Nguyen, Prodan, Lefevre, Int. J. Control 2020; docs/sources.md), value by value:
 # Table 1 (trajectory constraints), Table 2 (tracker gains), section 5.2 (eps_c), section 5.3 (hover).
 # Schema: docs/mission-file.md. World frame z-up, SI units, units in the key names.
 schema_version: 1

@@ -65,7 +65,7 @@ def forge_future(frame: bytes, ahead: int = 10**9) -> bytes:
 
 
 def test_stock_pymavlink_is_locked_out_by_one_forged_frame_and_the_project_codec_is_not():
-    """pymavlink 2.4.50 stores the stream timestamp before checking the signature (library-notes.md)."""
+    """pymavlink 2.4.50 stores the stream timestamp before checking the signature (docs/sources.md)."""
     tx = signer()
     stock, ours = receiver(cls=mavlink.MAVLink), receiver()
     first = position(tx, 1)
