@@ -124,8 +124,7 @@ class FlightRunner:
         self.events.append(ev)
         for s in self.sinks:
             s.publish_event(ev)
-        if kind != "phase" or message in ("track", "land", "failsafe", "done"):
-            self.progress(f"[{t_s:7.2f} s] {kind}: {message}")
+        self.progress(f"[{t_s:7.2f} s] {kind}: {message}")  # every phase, info, warning and failure
 
     def _set_phase(self, t_s: float, phase: str) -> None:
         if phase != self._phase:
@@ -264,6 +263,10 @@ class FlightRunner:
         self._last_progress = t
         err = math.dist(s.p_W, s.p_ref_W)
         sat = "".join(q for q, on in zip("xyz", s.saturated, strict=True) if on) or "-"
+        if phase in ("connect", "preflight", "unlock"):  # motors off: err is the estimate settling, not tracking
+            self.progress(f"{phase:>9} t={t:7.2f} s  motors off, preflight checks; the estimate is "
+                          f"{err * 100:.1f} cm from the start point")
+            return
         self.progress(f"{phase:>9} t={t:7.2f} s  err={err * 100:6.1f} cm  IAE={self.figures.iae:7.4f}  sat={sat}")
 
     # ---- phase commands -------------------------------------------------------------------------
