@@ -13,10 +13,12 @@ from gcs.dashboard.series import DEG_PER_RAD, LINK_SERIES, SERIES, TIMELINE, plo
 from protocols.bus import FlightDescription
 
 AXIS_MARGIN = 1.3  # an angle plot's y range: +-1.3 times its bound, so the bound lines sit inside the plot
+THRUST_SPAN_DG = 3.0  # figure 10's y range: g +- 3 delta_g (T_limit, about twice hover, would flatten T_r)
 
 
-def angle_ranges_deg(flight: FlightDescription | None) -> dict[str, tuple[float, float]]:
-    """y ranges of the angle plots [deg] from the flight's bounds (eps_c for fig. 8-9, eps_d for fig. 5)."""
+def axis_ranges(flight: FlightDescription | None) -> dict[str, tuple[float, float]]:
+    """y ranges from the flight's bounds: the angle plots [deg] (eps_c for fig. 8-9, eps_d for fig. 5) and
+    the thrust [m/s^2] (g +- 3 delta_g). Without a flight (or a bound), the viewer's automatic range."""
     out: dict[str, tuple[float, float]] = {}
     if flight is None:
         return out
@@ -24,24 +26,35 @@ def angle_ranges_deg(flight: FlightDescription | None) -> dict[str, tuple[float,
         if bound is not None and math.isfinite(bound) and bound > 0:
             b = AXIS_MARGIN * bound * DEG_PER_RAD
             out[path] = (-b, b)
+    dg = flight.delta_g_m_s2
+    if dg is not None and math.isfinite(dg) and dg > 0:
+        out["thrust"] = (flight.g - THRUST_SPAN_DG * dg, flight.g + THRUST_SPAN_DG * dg)
     return out
+
+
+def _thrust_note(flight: FlightDescription | None) -> str:
+    lim = None if flight is None else flight.thrust_limit_m_s2
+    if lim is None or not math.isfinite(lim) or "thrust" not in axis_ranges(flight):
+        return ""
+    return f" (T_limit {lim:.2f} above the axis; zoom out to see it)"
 
 
 def default_blueprint(vehicle_id: str, flight: FlightDescription | None = None) -> Any:
     """3D view (room, anchors, waypoints, plan, flown path, pose) + time series tabs + event log.
 
-    flight (optional): sets the angle plots' y ranges from eps_c and eps_d.
+    flight (optional): sets the y ranges of the angle plots from eps_c and eps_d and of the thrust from delta_g.
     """
     import rerun.blueprint as rrb
 
     p = plots_root(vehicle_id)
     by_path = {s.path: s for s in SERIES}
-    ranges = angle_ranges_deg(flight)
+    ranges = axis_ranges(flight)
 
     def view(path: str) -> Any:  # a new view each call (see the module docstring)
         s = by_path[path]
         axis = rrb.ScalarAxis(range=ranges[path]) if path in ranges else None
-        return rrb.TimeSeriesView(origin=f"/{p}/{path}", name=f"{s.title} [{s.unit}]", axis_y=axis)
+        note = _thrust_note(flight) if path == "thrust" else ""
+        return rrb.TimeSeriesView(origin=f"/{p}/{path}", name=f"{s.title} [{s.unit}]{note}", axis_y=axis)
 
     def events() -> Any:
         return rrb.TextLogView(origin=f"/events/{vehicle_id}", name="Events")

@@ -8,7 +8,7 @@ import math
 import pytest
 from blueprint_read import check_layout, read_blueprint, temporal_rows, views_without_data
 
-from gcs.dashboard.blueprint import AXIS_MARGIN, angle_ranges_deg
+from gcs.dashboard.blueprint import AXIS_MARGIN, THRUST_SPAN_DG, axis_ranges
 
 
 def test_every_view_sits_in_one_named_tab_and_overview_has_every_axis(live_rrd):
@@ -39,7 +39,13 @@ def test_angle_plots_are_in_degrees_with_the_bounds_inside(live_rrd, flight):
     # the +-eps_c lines and every roll_r, pitch_r of the flight are strictly inside the plotted range
     worst = max(max(abs(s.roll_r), abs(s.pitch_r)) for s in flight.ticks)
     assert math.degrees(worst) <= eps_c_deg < ranges["/plots/cf1/attitude"][1]
-    assert angle_ranges_deg(None) == {}
+    assert axis_ranges(None) == {}
+    # figure 10: g +- 3 delta_g holds every T_r and T_ref of the flight; T_limit is named, not plotted
+    f = flight.flight
+    lo, hi = ranges["/plots/cf1/thrust"]
+    assert (lo, hi) == pytest.approx((f.g - THRUST_SPAN_DG * f.delta_g_m_s2, f.g + THRUST_SPAN_DG * f.delta_g_m_s2))
+    assert lo < min(s.thrust_m_s2 for s in flight.ticks) <= max(s.thrust_m_s2 for s in flight.ticks) < hi < 20.18
+    assert all("T_limit 20.18 above the axis" in v.name for v in bp.views.values() if v.origin.endswith("/thrust"))
 
 
 def test_every_view_of_the_live_recording_has_rows(live_rrd):
