@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from gcs.dashboard.series import PRE_FLIGHT_PHASES
 from gcs.errors import GcsError
 from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
 from protocols.bus import FlightDescription, decode_flight
@@ -35,7 +36,6 @@ MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_SET_ATTITUDE_TARGET = 82
 NOT_TICK_PHASES = ("connect", "motors_off", "done")  # setpoints gcs fly sends without a TickSample
-PRE_FLIGHT_PHASES = ("connect", "preflight", "unlock")  # ticks before the vehicle flies on the tracker
 
 
 class FlightDirError(GcsError):

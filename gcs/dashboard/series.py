@@ -19,6 +19,7 @@ from protocols.bus import FlightDescription
 TIMELINE = "flight_time"  # duration, seconds of flight time (0 = start of tracking the plan)
 TICK_TIMELINE = "tick"  # sequence, loop tick index
 _Z4_YAW0 = z4_from_yaw(0.0)  # the reference is drawn for yaw 0 (figure 5)
+PRE_FLIGHT_PHASES = ("connect", "preflight", "unlock")  # motors off, the estimate settling: nothing is tracked
 DEG_PER_RAD = 180.0 / math.pi  # the angle series are in degrees (the paper's figures and the summary)
 
 
@@ -155,7 +156,8 @@ SERIES: tuple[Series, ...] = (
     _PX, _PY, _PZ, _VX, _VY, _VZ,
     Series(
         "error", "Position error ||xi_ref - xi||", "m",
-        (("error", lambda _s, d, _f: d.error_m),),
+        # not a tracking error before the vehicle flies (the estimate's start-up, motors off): NaN, no point
+        (("error", lambda s, d, _f: _NAN if s.phase in PRE_FLIGHT_PHASES else d.error_m),),
         (RED,),
     ),
     Series(

@@ -146,13 +146,16 @@ def test_report_starts_at_the_first_valid_state_and_draws_the_truth(lockstep_fli
     """The unlock's ticks (motors off, the estimate settling on the ground) are left out of the figures;
     truth.csv gives the true path and the real tracking error, whose integral is the summary's iae_truth."""
     pytest.importorskip("matplotlib")
-    from gcs.dashboard.report import FIGURES, figure_data, write_report
+    from gcs.dashboard.report import FIGURES, figure_data, series_arrays, write_report
 
     f = lockstep_flight
     rec = load_flight_dir(f["folder"])
     assert rec.ticks[0].phase == "unlock"
     first_flown = next(s for s in rec.ticks if s.phase == "takeoff")
     assert rec.valid_from_s == first_flown.t_s
+    _, every = series_arrays(rec)  # the dashboard's series: no error point while the motors are off
+    unlock = np.array([s.phase == "unlock" for s in rec.ticks])
+    assert np.array_equal(np.isnan(every["error"][:, 0]), unlock)
     t, arrays, ticks, truth = figure_data(rec)
     assert t[0] == first_flown.t_s
     assert {s.phase for s in ticks} == {"takeoff", "settle", "track", "hover", "land"}
