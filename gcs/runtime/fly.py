@@ -290,6 +290,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         if lockstep and link.tlog is not None:  # vehicle time in the tlog, so tools see the flight's duration
             unix0_us = link.clock() * 1e6
             link.tlog.use_clock(lambda: unix0_us + clock.now() * 1e6)
+
         def checkpoint(t_s: float) -> None:
             snap = Outcome(exit_code=1, reason=f"in flight (record written at flight time {t_s:.2f} s)")
             _write_json(folder / "summary.json", _summary(
