@@ -2,8 +2,12 @@
 
 After binding it prints exactly one line ``READY udp 127.0.0.1:<port>`` to stdout (with ``--serial``:
 ``READY serial <device>``; with ``--crtp-udp``: ``READY crtp-udp 127.0.0.1:<port>``). SIGTERM / SIGINT
-exit cleanly with code 0; SIGUSR1 toggles "mute telemetry" (nothing is sent while muted).
+exit cleanly with code 0 (SIGHUP too: a closed terminal); SIGUSR1 toggles "mute telemetry" (nothing is
+sent while muted). At exit it prints ``STATS {json}`` (what it received and refused) on stdout.
 User errors print one line ``error: ...`` to stderr and exit with code 2.
+
+Signing: ``--key-file PATH``, else a generated key whose path goes to stderr, unless ``--insecure``
+(firmware_sim/keying.py; CRTP has no signing, so ``--crtp-udp`` needs ``--insecure``).
 """
 
 from __future__ import annotations
@@ -21,13 +25,14 @@ import numpy as np
 
 from firmware_sim.clock import WallClock
 from firmware_sim.crtp_endpoint import CrtpEndpoint
+from firmware_sim.keying import VehicleKey, open_vehicle_key
 from firmware_sim.link import LinkError, SerialLink, UdpLink, parse_link_url
 from firmware_sim.mavlink_endpoint import Endpoint, StreamRates
 from firmware_sim.params import CommanderParams, LocoParams, SimConfig
 from firmware_sim.setpoint_log import SetpointLog
 from firmware_sim.truth_log import TruthLog
 from firmware_sim.vehicle import Vehicle
-from protocols.signing import KeyFileError, SigningState
+from protocols.signing import KeyFileError
 
 DEFAULT_LISTEN = "udpin:127.0.0.1:14560"
 
@@ -54,6 +59,7 @@ class RunOptions:
     crtp_udp: str | None = None  # HOST:PORT: speak CRTP over UDP (cflib's udp:// driver) instead of MAVLink
     setpoint_log: str | None = None  # CSV of every setpoint received, CLOCK_MONOTONIC stamped
     key_file: str | None = None  # MAVLink 2 signing key (mode 0600)
+    insecure: bool = False  # no key: accept unsigned commands (else a generated key)
 
 
 def _anchors(text: str) -> tuple[tuple[float, float, float], ...]:
@@ -92,6 +98,7 @@ def _install_signals(ep: object) -> None:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGHUP, _stop)
     signal.signal(signal.SIGUSR1, _mute)
 
 
@@ -127,7 +134,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sys-status-hz", type=float, default=2.0, help="SYS_STATUS rate")
     p.add_argument("--key-file", default=None, metavar="PATH",
                    help="MAVLink 2 signing key (32 bytes, mode 0600, e.g. from `gcs keygen`): sign all output, "
-                        "refuse unsigned or badly signed input (docs/security.md)")
+                        "refuse unsigned or badly signed input (docs/security.md); without it a key is generated "
+                        "and its path printed on stderr")
+    p.add_argument("--insecure", action="store_true",
+                   help="no signing: accept unsigned commands from any local process (needed with --crtp-udp)")
     p.add_argument("--attitude-quaternion-hz", type=float, default=None,
                    help="realtime ATTITUDE_QUATERNION rate (default: --attitude-hz; 0 = off)")
     p.add_argument("--serial", default=None, metavar="DEVICE",
@@ -181,6 +191,11 @@ def parse_args(argv: list[str] | None) -> RunOptions:
             raise UsageError(f"--crtp-udp {a.crtp_udp!r} must be HOST:PORT on loopback ({e})") from None
         a.mode = "realtime"
     a.mode = a.mode or "lockstep"
+    if a.insecure and a.key_file is not None:
+        raise UsageError("--insecure turns signing off but --key-file turns it on; drop one of them")
+    if a.crtp_udp is not None and not a.insecure:
+        raise UsageError("--crtp-udp speaks CRTP, which has no signing: add --insecure to accept its unsigned "
+                         "commands")
     if not 50 <= a.baud <= 20_000_000:
         raise UsageError(f"--baud {a.baud} must be 50..20000000")
     if a.serial_queue_bytes < 280:
@@ -206,17 +221,26 @@ def parse_args(argv: list[str] | None) -> RunOptions:
     rates = StreamRates(a.attitude_hz, a.attitude_quaternion_hz, a.position_hz, a.sys_status_hz, 1.0)
     opts = RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log,
                       a.serial, a.baud, a.serial_queue_bytes, a.crtp_udp)
-    return dataclasses.replace(opts, key_file=a.key_file, setpoint_log=a.setpoint_log)
+    return dataclasses.replace(opts, key_file=a.key_file, setpoint_log=a.setpoint_log, insecure=a.insecure)
 
 
 def run(opts: RunOptions) -> int:
     """Build the vehicle and serve until a signal."""
-    try:
-        signing = SigningState.from_key_file(opts.key_file, 1, 1) if opts.key_file else None
-    except KeyFileError as e:
-        raise UsageError(f"--key-file: {e}") from None
     if opts.crtp_udp is not None:
         return run_crtp(opts)
+    try:
+        key = open_vehicle_key(opts.key_file, opts.insecure)
+    except KeyFileError as e:
+        raise UsageError(f"--key-file: {e}") from None
+    try:
+        return _run_mavlink(opts, key)
+    finally:
+        key.close()
+
+
+def _run_mavlink(opts: RunOptions, key: VehicleKey) -> int:
+    """The MAVLink vehicle with its key (or none) until a signal."""
+    signing = key.signing
     link: UdpLink | SerialLink
     if opts.serial is not None:
         link = SerialLink(opts.serial, opts.baud, opts.serial_queue_bytes)
@@ -230,6 +254,7 @@ def run(opts: RunOptions) -> int:
                   signing=signing)
 
     _install_signals(ep)
+    key.announce()
     host, port = link.local_address
     if isinstance(link, SerialLink):
         sys.stdout.write(f"READY serial {link.device}\n")
@@ -240,13 +265,16 @@ def run(opts: RunOptions) -> int:
         ep.run()
     finally:
         _close_outputs(truth, splog, link)
-        if signing is not None:  # a second stdout line at exit, with a key only: what signing refused
+        if signing is not None:
             signing.save()
-            c = ep.counters
-            stats = {"rx_messages": c.rx_messages, "rx_bad": c.rx_bad, "rx_foreign": c.rx_foreign,
-                     "setpoints": c.setpoints, "sig_refused": c.rx_sig_refused, "signing": signing.report()}
-            sys.stdout.write("STATS " + json.dumps(stats) + "\n")
-            sys.stdout.flush()
+        c = ep.counters  # a second stdout line at exit: what came in and what was refused
+        stats = {"rx_messages": c.rx_messages, "rx_bad": c.rx_bad, "rx_foreign": c.rx_foreign,
+                 "setpoints": c.setpoints, "sig_refused": c.rx_sig_refused, "own_id_refused": c.rx_own_id,
+                 "unpaired_refused": c.rx_unpaired, "handler_errors": c.rx_handler_errors,
+                 "setpoints_rejected": c.setpoints_rejected,
+                 "signing": signing.report() if signing is not None else {"enabled": False, "key_source": None}}
+        sys.stdout.write("STATS " + json.dumps(stats) + "\n")
+        sys.stdout.flush()
     return 0
 
 

@@ -12,6 +12,14 @@ Time modes:
 Every datagram is parsed on its own. Bad frames (CRC, truncated, unknown message id) are counted in
 ``counters.rx_bad``; well-formed frames for another system, or setpoints that fail to decode, are
 counted and dropped. Nothing a peer sends can raise out of ``handle_datagram``.
+
+Own ids and pairing (docs/security.md):
+- A frame that carries the vehicle's own (sysid, compid), signed or not, is its own frame reflected
+  back: refused by the codec (``protocols.signing.OWN_ID_REASON``) and counted in ``rx_own_id``.
+- The vehicle pairs with the first sender (sysid, compid) of an accepted frame (with a key: an
+  authenticated one); while paired, frames from any other sender are refused (``rx_unpaired``): no
+  command, setpoint, parameter or reply, and the sender never becomes the udpin peer. The pairing is
+  released after ``PAIR_RELEASE_S`` of wall time without a frame from the paired sender.
 """
 
 from __future__ import annotations
@@ -30,8 +38,14 @@ from firmware_sim.vehicle import Estimate, Vehicle
 from protocols.frames import flu_to_frd
 from protocols.mavlink_dialect import mavlink, reset_parser
 from protocols.setpoint import decode_attitude_target
-from protocols.signing import SigningState, new_secure_codec
+from protocols.signing import OWN_ID_REASON, SigningState, new_secure_codec
 from protocols.vehicle_telemetry import attitude_fields, attitude_quaternion_fields, local_position_ned_fields
+
+# s of wall time without a frame from the paired sender before another may pair: after the commander's
+# watchdog (0.5 s without setpoints) has already levelled the vehicle out, so a paired ground station
+# that is silent this long no longer flies it; one that comes back re-pairs at once if nobody else has
+PAIR_RELEASE_S = 1.0
+_NO_PAIRING = frozenset({"RADIO_STATUS"})  # injected by telemetry radios: never makes a pairing
 
 _SENSORS = (
     mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -65,6 +79,8 @@ class Counters:
     rx_ignored: int = 0  # well-formed message types the vehicle does not handle
     rx_handler_errors: int = 0  # a well-formed frame whose content could not be used
     rx_sig_refused: int = 0  # refused by MAVLink 2 signing: unsigned, bad signature or replayed
+    rx_own_id: int = 0  # carried the vehicle's own (sysid, compid): a reflected frame, refused
+    rx_unpaired: int = 0  # well-formed (and authenticated) but from a sender other than the paired one
     setpoints: int = 0  # SET_ATTITUDE_TARGET applied
     setpoints_rejected: int = 0  # SET_ATTITUDE_TARGET with non-finite / out-of-range fields
     tx_messages: int = 0
@@ -125,6 +141,9 @@ class Endpoint:
         if signing is not None:
             signing.attach(self.tx, self.rx)
         self._last_hb_wall = -1e9
+        self.paired: tuple[int, int] | None = None  # (sysid, compid) of the ground station we obey
+        self._paired_wall = -1e9  # wall time of the paired sender's last accepted frame
+        self._from_paired = False  # the datagram being handled held a frame from the paired sender
         r = self.rates
         self._streams = [
             (self._send_attitude, r.attitude_hz),
@@ -162,7 +181,8 @@ class Endpoint:
         v = self.vehicle
         self.tx.sys_status_send(
             _SENSORS, _SENSORS, _SENSORS, 0, 3900, -1, -1, 0,
-            min(c.rx_bad + c.rx_sig_refused, 65535), min(c.rx_foreign, 65535), min(c.setpoints_rejected, 65535),
+            min(c.rx_bad + c.rx_sig_refused + c.rx_own_id + c.rx_unpaired, 65535),
+            min(c.rx_foreign, 65535), min(c.setpoints_rejected, 65535),
             min(v.commander.ignored, 65535), min(v.loco.rejected, 65535),
         )
 
@@ -231,12 +251,18 @@ class Endpoint:
     def _dispatch(self, msg: mavlink.MAVLink_message) -> None:
         mtype = msg.get_type()
         if mtype == "BAD_DATA":
-            if getattr(msg, "reason", "") == "Invalid signature":
+            reason = getattr(msg, "reason", "")
+            if reason == "Invalid signature":
                 self.counters.rx_sig_refused += 1
+            elif reason == OWN_ID_REASON:
+                self.counters.rx_own_id += 1
             else:
                 self.counters.rx_bad += 1
             return
         self.counters.rx_messages += 1
+        if not self._paired_sender(msg, mtype):
+            self.counters.rx_unpaired += 1
+            return
         if mtype == "SET_ATTITUDE_TARGET":
             if self._for_us(msg):
                 self._on_setpoint(msg)
@@ -266,6 +292,22 @@ class Endpoint:
                     self._send_param(idx)
         else:
             self.counters.rx_ignored += 1
+
+    def _paired_sender(self, msg: mavlink.MAVLink_message, mtype: str) -> bool:
+        """Pair with the first sender; afterwards True only for frames from the paired sender."""
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        now = self.clock.wall_s()
+        if self.paired is not None and src != self.paired and now - self._paired_wall > PAIR_RELEASE_S:
+            self.paired = None  # the paired ground station has gone quiet: another may pair
+        if self.paired is None:
+            if mtype in _NO_PAIRING:
+                return True
+            self.paired = src
+        if src != self.paired:
+            return False
+        self._paired_wall = now
+        self._from_paired = True
+        return True
 
     def _send_param(self, idx: int) -> None:
         name = self.params.names[idx]
@@ -343,18 +385,13 @@ class Endpoint:
                 got = self.link.recv()
                 if got is None:
                     break
-                if self.signing is not None:  # only an authenticated sender becomes (and is greeted as) the peer
-                    good = self.rx.signing.goodsig_count
-                    self.handle_datagram(got[0])
-                    if self.rx.signing.goodsig_count == good:
-                        self.link.peer = peer
-                    elif self.link.peer != peer:
-                        self._send_heartbeat()
-                    n += 1
-                    continue
-                if self.link.peer != peer:  # a new ground station: greet it at once
-                    self._send_heartbeat()
+                # only the paired sender (with a key: authenticated) becomes, and is greeted as, the peer
+                self._from_paired = False
                 self.handle_datagram(got[0])
+                if not self._from_paired:
+                    self.link.peer = peer
+                elif self.link.peer != peer:
+                    self._send_heartbeat()
                 n += 1
         return n
 

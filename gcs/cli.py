@@ -51,8 +51,13 @@ def cmd_keygen(args: argparse.Namespace) -> int:
     from gcs.errors import LinkError
     from protocols.signing import KeyFileError, write_key_file
 
+    key = None
+    if getattr(args, "passphrase", False):  # MAVProxy's key for a passphrase read from stdin (gcs/link/passphrase.py)
+        from gcs.link.passphrase import key_from_passphrase, read_passphrase
+
+        key = key_from_passphrase(read_passphrase())
     try:
-        write_key_file(args.path, force=args.force)
+        write_key_file(args.path, force=args.force, key=key)
     except KeyFileError as exc:
         raise LinkError(str(exc)) from None
     print(f"signing key written to {args.path} (mode 0600); give it to the vehicle too "
@@ -212,6 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
     k = sub.add_parser("keygen", help="write a new MAVLink 2 signing key file (32 bytes, mode 0600)")
     k.add_argument("path", type=Path, help="key file to create")
     k.add_argument("--force", action="store_true", help="replace an existing key file")
+    k.add_argument("--passphrase", action="store_true",
+                   help="derive the key from a passphrase read from stdin, as MAVProxy does (signing key PASSPHRASE)")
     k.set_defaults(func=cmd_keygen)
     i = sub.add_parser("impair", help="loopback UDP proxy with loss, delay, jitter, duplication, reordering, "
                                       "corruption and outages (tests and demos; docs/faults.md)")

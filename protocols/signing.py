@@ -18,6 +18,11 @@
   the ground station picks its vehicle and detects reboots and emergencies from HEARTBEAT, so an
   unsigned one could hijack or abort a flight. A frame that carries a signature which fails is
   refused even if its type is on the list.
+- Own ids: a frame that carries the codec's own (sysid, compid) is refused, signed or not, with or
+  without a key (``OWN_ID_REASON``, counted in ``own_id_refused``): nobody else speaks with our ids, so
+  such a frame is our own, reflected back (a good signature proves only that it came from us). It is
+  refused before its signature is checked, so it never counts as a good signature (which would make
+  its sender the udpin peer) and never moves a stream's replay timestamp.
 """
 
 from __future__ import annotations
@@ -42,10 +47,27 @@ TICKS_PER_S = 100_000  # signing timestamp unit: 10 us
 NEW_STREAM_WINDOW = 6000 * 1000  # a new stream may start at most 60 s behind our clock (pymavlink's rule)
 ALLOWED_UNSIGNED: frozenset[int] = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 REFUSAL_REASONS = ("unsigned", "bad_signature", "replayed")
+OWN_ID_REASON = "own system and component id (a reflected frame)"  # BAD_DATA reason of an own-id frame
 
 
 class KeyFileError(Exception):
     """A key file that cannot be used; the message names the file and the fix."""
+
+
+PASSPHRASE_MIN_CHARS = 16  # SHA-256 of the passphrase is the key: a short one can be guessed offline
+
+
+def passphrase_key(passphrase: str) -> bytes:
+    """MAVProxy's key for a passphrase (``signing setup|key PASSPHRASE``, mavproxy_signing.py
+    ``passphrase_to_key``): SHA-256 of its ASCII bytes, no salt. ValueError for a passphrase MAVProxy
+    cannot take (not printable ASCII, whitespace: its command splits on spaces) or shorter than
+    ``PASSPHRASE_MIN_CHARS``."""
+    if not passphrase.isascii() or not passphrase.isprintable() or any(c.isspace() for c in passphrase):
+        raise ValueError("the passphrase must be printable ASCII without spaces (MAVProxy takes it as one word)")
+    if len(passphrase) < PASSPHRASE_MIN_CHARS:
+        raise ValueError(f"the passphrase has {len(passphrase)} characters; use at least {PASSPHRASE_MIN_CHARS} "
+                         "random ones (the key is its unsalted SHA-256, so a short one can be guessed offline)")
+    return hashlib.sha256(passphrase.encode("ascii")).digest()
 
 
 def signing_timestamp(wall_s: float | None = None) -> int:
@@ -132,11 +154,16 @@ class SecureMAVLink(mavlink.MAVLink):
         self.refused: Counter[str] = Counter()
         self.allowed_unsigned: frozenset[int] = ALLOWED_UNSIGNED
         self.unsigned_accepted = 0
+        self.own_id_refused = 0  # frames that carried our own (sysid, compid): reflections
         self._sig_failed: str | None = None  # the last frame's signature failed: why
 
     def decode(self, msgbuf: bytearray) -> mavlink.MAVLink_message:
-        """Decode one frame (pymavlink's, with our signature check and unsigned policy)."""
+        """Decode one frame (pymavlink's, with our signature check and unsigned policy); a frame with
+        our own (sysid, compid) raises MAVError(OWN_ID_REASON) (pymavlink's parser makes it BAD_DATA)."""
         self._sig_failed = None
+        if _source_ids(msgbuf) == (self.srcSystem, self.srcComponent):
+            self.own_id_refused += 1
+            raise mavlink.MAVError(OWN_ID_REASON)
         return super().decode(msgbuf)
 
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
@@ -276,8 +303,18 @@ class SigningState:
             "goodsig": good, "badsig": refused["bad_signature"], "replayed": refused["replayed"],
             "unsigned_rejected": refused["unsigned"], "unsigned_accepted": unsigned_ok,
             "refused": sum(refused[r] for r in REFUSAL_REASONS),
+            "own_id_refused": sum(c.own_id_refused for c in self.rx_codecs),
             "allowed_unsigned": sorted(mavlink.mavlink_map[i].msgname for i in ALLOWED_UNSIGNED),
         }
+
+
+def _source_ids(msgbuf: bytearray) -> tuple[int, int] | None:
+    """(sysid, compid) in a frame's header (MAVLink 2 bytes 5-6, MAVLink 1 bytes 3-4); None if too short."""
+    if len(msgbuf) >= 7 and msgbuf[0] == mavlink.PROTOCOL_MARKER_V2:
+        return msgbuf[5], msgbuf[6]
+    if len(msgbuf) >= 5 and msgbuf[0] == mavlink.PROTOCOL_MARKER_V1:
+        return msgbuf[3], msgbuf[4]
+    return None
 
 
 def new_secure_codec(src_system: int, src_component: int, file: object = None) -> SecureMAVLink:

@@ -30,8 +30,12 @@ def start_ready(argv: list[str], stderr: int = subprocess.PIPE) -> tuple[subproc
 
 
 def start_emulator(*args: str) -> tuple[subprocess.Popen, str]:
-    """firmware_sim with args; returns (process, the READY line's address: HOST:PORT or a device)."""
-    return start_ready([sys.executable, "-m", "firmware_sim", *args])
+    """firmware_sim with args; returns (process, the READY line's address: HOST:PORT or a device).
+
+    Without ``--key-file`` the emulator is started ``--insecure`` (these tests talk to it unsigned on
+    purpose; by default a hand-started emulator would generate a key and refuse them)."""
+    insecure = () if "--key-file" in args or "--insecure" in args else ("--insecure",)
+    return start_ready([sys.executable, "-m", "firmware_sim", *args, *insecure])
 
 
 def start_emulator_udp(*args: str, port: int = 0) -> tuple[subprocess.Popen, int]:

@@ -45,7 +45,7 @@ from protocols import crtp
 from protocols.frames import flu_to_frd, paper_euler_to_mavlink
 from protocols.mavlink_dialect import mavlink, reset_parser
 from protocols.setpoint import decode_attitude_target
-from protocols.signing import KeyFileError, SigningState, new_secure_codec
+from protocols.signing import OWN_ID_REASON, KeyFileError, SigningState, new_secure_codec
 from protocols.vehicle_telemetry import local_position_ned_fields
 
 DEFAULT_LISTEN = "udpin://127.0.0.1:14570"
@@ -85,6 +85,7 @@ class BridgeStats:
     mavlink_in: int = 0
     mavlink_bad: int = 0
     mavlink_sig_refused: int = 0  # frames refused by signing: unsigned, bad signature or replayed
+    mavlink_own_id_refused: int = 0  # frames carrying the bridge's own (sysid, compid): reflections
     setpoints_forwarded: int = 0
     setpoints_rejected: int = 0
     state_packets: int = 0
@@ -235,6 +236,8 @@ class CrazyradioBridge:
             if kind == "BAD_DATA":
                 if getattr(msg, "reason", "") == "Invalid signature":
                     self.stats.mavlink_sig_refused += 1
+                elif getattr(msg, "reason", "") == OWN_ID_REASON:
+                    self.stats.mavlink_own_id_refused += 1
                 else:
                     self.stats.mavlink_bad += 1
                 continue

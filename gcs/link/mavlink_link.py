@@ -24,7 +24,7 @@ from gcs.link.transports import TRANSPORTS, Transport, UdpIn
 from gcs.link.url import parse_link_url
 from protocols.mavlink_dialect import MAVLinkMessage, mavlink, reset_parser
 from protocols.setpoint import AttitudeTargetFields
-from protocols.signing import SigningState, new_secure_codec
+from protocols.signing import OWN_ID_REASON, SigningState, new_secure_codec
 
 LINK_REGISTRY: Mapping[str, type] = MappingProxyType({**TRANSPORTS, "sitl": SitlTransport})
 """scheme -> transport class (``from_spec(spec, *, connect_timeout_s, sitl_options)``)."""
@@ -46,6 +46,7 @@ class LinkStats:
     frames_out: int = 0
     bad_frames: int = 0
     foreign_frames: int = 0
+    own_id_frames: int = 0  # frames carrying our own (sysid, compid): reflections, refused before the tlog
     bytes_in: int = 0
     bytes_out: int = 0
     datagrams_in: int = 0  # datagrams or stream chunks
@@ -63,7 +64,8 @@ class LinkStats:
         """JSON-ready copy for telemetry and summary.json."""
         return {
             "frames_in": self.frames_in, "frames_out": self.frames_out, "bad_frames": self.bad_frames,
-            "foreign_frames": self.foreign_frames, "bytes_in": self.bytes_in, "bytes_out": self.bytes_out,
+            "foreign_frames": self.foreign_frames, "own_id_frames": self.own_id_frames,
+            "bytes_in": self.bytes_in, "bytes_out": self.bytes_out,
             "datagrams_in": self.datagrams_in, "mavlink1_frames": self.mavlink1_frames,
             "frames_lost": self.frames_lost, "types_in": dict(sorted(self.types_in.items())),
             "types_out": dict(sorted(self.types_out.items())),
@@ -186,6 +188,7 @@ class MavlinkLink:
         self.timesync = TimesyncEstimator()
         self.timesync_period_s = timesync_period_s
         self.vehicle: tuple[int, int] | None = None  # (sysid, compid) once a vehicle heartbeat arrived
+        self.last_sys_status: dict[str, int] | None = None  # the vehicle's last SYS_STATUS error counters
         self._last_seq: dict[tuple[int, int], int] = {}
         self._next_heartbeat = -1e18
         self._next_timesync = -1e18
@@ -315,6 +318,9 @@ class MavlinkLink:
             # whose CRC cannot be checked (a corrupted id lands there)
             if m.get_type() == "BAD_DATA" and getattr(m, "reason", "") == "Invalid signature":
                 continue  # refused by signing: counted by reason in signing_report(), not a malformed frame
+            if m.get_type() == "BAD_DATA" and getattr(m, "reason", "") == OWN_ID_REASON:
+                self.stats.own_id_frames += 1  # our own frame reflected back (protocols/signing.py)
+                continue
             if m.get_type() == "BAD_DATA" or isinstance(m, mavlink.MAVLink_unknown):
                 self.stats.bad_frames += 1
             else:
@@ -348,6 +354,9 @@ class MavlinkLink:
             return False
         if msg.get_type() == "TIMESYNC" and (msg.tc1 != 0 or self.timesync.is_pending(msg.ts1)):
             self.timesync.reply(msg.tc1, msg.ts1, self.clock())
+        elif msg.get_type() == "SYS_STATUS":
+            self.last_sys_status = {k: int(getattr(msg, k)) for k in (
+                "errors_comm", "errors_count1", "errors_count2", "errors_count3", "errors_count4")}
         return True
 
     def wait_heartbeat(self, timeout_s: float = 5.0) -> tuple[int, int]:

@@ -103,6 +103,8 @@ class SitlOptions:
             args += ["--truth-log", str(self.truth_log)]
         if self.key_file is not None:  # a path, never the key itself: the command line is visible in ps
             args += ["--key-file", str(self.key_file)]
+        else:  # an unsigned flight was asked for (gcs fly --unsigned): the emulator is told so explicitly
+            args += ["--insecure"]
         return [*args, *self.extra_args]
 
 

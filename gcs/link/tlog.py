@@ -8,6 +8,7 @@ is killed.
 
 from __future__ import annotations
 
+import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +26,9 @@ class TlogWriter:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         try:
-            self._f = self.path.open("wb")
+            fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)  # private: signed frames
+            os.fchmod(fd, 0o600)  # whatever the umask, and a file that existed before
+            self._f = os.fdopen(fd, "wb")
         except OSError as e:
             raise LinkError(f"cannot write the telemetry log {str(self.path)!r}: {e.strerror or e}") from None
         self.records = 0

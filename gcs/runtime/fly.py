@@ -31,6 +31,7 @@ from gcs.planning import plan_mission
 from gcs.planning.plan_file import write_plan
 from gcs.runtime.clock import Clock, LockstepClock, WallClock
 from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
+from gcs.runtime.private_folder import make_files_private, make_private_folder, refuse_key_inside
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
 from protocols.loco_room import anchors_arg
@@ -113,6 +114,16 @@ def _signing_for(request: FlyRequest, mission: Any, is_sitl: bool, tmp: Path) ->
         return SigningState(write_key_file(path), source="ephemeral"), path
     except KeyFileError as exc:
         raise LinkError(str(exc)) from None
+
+
+def vehicle_frames(stats: dict[str, Any] | None, sys_status: dict[str, int] | None) -> dict[str, Any]:
+    """What the vehicle refused or could not parse (docs/security.md): the emulator's STATS line at exit
+    (sitl only; else these figures are None, not measured), and the vehicle's last SYS_STATUS counters
+    (``errors_comm`` = malformed + refused frames together; None if no SYS_STATUS arrived)."""
+    keys = ("rx_messages", "rx_bad", "sig_refused", "own_id_refused", "unpaired_refused", "rx_foreign",
+            "setpoints_rejected")
+    return {"source": "emulator STATS at exit" if stats is not None else None,
+            **{k: (stats.get(k) if stats is not None else None) for k in keys}, "sys_status": sys_status}
 
 
 def _write_events(folder: Path, runner: FlightRunner | None) -> None:
@@ -222,10 +233,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         raise GcsError(f"{mission.source}: the plan fails its dense check ({result.report.dense.violations[0]}); "
                        "see `gcs plan` for the report")
     folder = flight_dir(request, mission.name)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise GcsError(f"cannot create the flight folder {folder}: {exc.strerror}; choose --out") from None
+    refuse_key_inside(folder, key_for_vehicle if signing is not None and signing.source == "file" else None)
+    make_private_folder(folder)  # 0700 before anything is written; its files 0600 at the end
     write_plan(result, folder / "plan.json")
     if sitl is not None:
         sitl = dataclasses.replace(sitl, truth_log=str(folder / "truth.csv"))
@@ -293,6 +302,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         summary["telemetry"] = {"sinks": sink_stats}
         _write_json(folder / "summary.json", summary)
         _write_events(folder, runner)
+        make_files_private(folder)
     g = summary["guarantees"]
     truth = summary.get("iae_truth")
     progress(f"{outcome.reason}: IAE {summary['iae']:.4f} m s (estimate)"
@@ -338,9 +348,10 @@ def _summary(flown: dict[str, Any], url: str, lockstep: bool, sitl: Any, with_tr
         sig = link.signing_report()
         process = getattr(link.transport, "process", None)
         vehicle_stats = getattr(process, "exit_stats", None)
-        if vehicle_stats is not None:  # sitl: what the emulator refused (its STATS line at exit)
+        if vehicle_stats is not None and sig.get("enabled"):  # sitl: what the emulator refused (STATS at exit)
             sig = {**sig, "vehicle": vehicle_stats.get("signing"), "vehicle_refused": vehicle_stats.get("sig_refused")}
         data["link_stats"] = {**link.stats.as_dict(), "timesync": link.timesync.report(), "signing": sig}
+        data["vehicle_frames"] = vehicle_frames(vehicle_stats, link.last_sys_status)
     me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     data["timing"] = {
         "wall_time_s": wall_s,

@@ -94,7 +94,7 @@ def rtf_in_process(seconds: float, repeats: int) -> float:
 
 
 def start_cli(*args: str) -> tuple[subprocess.Popen, int]:
-    p = subprocess.Popen([CLI, *args], stdout=subprocess.PIPE, text=True)
+    p = subprocess.Popen([CLI, *args, "--insecure"], stdout=subprocess.PIPE, text=True)
     line = p.stdout.readline().strip()
     return p, int(line.rsplit(":", 1)[1])
 

@@ -145,7 +145,7 @@ def run_once(kind: str, rate_hz: float, seconds: float, baud: int = 0) -> dict[s
     with tempfile.TemporaryDirectory() as tmp:
         splog = Path(tmp) / "setpoints.csv"
         base = [py, "-m", "firmware_sim", "--start", "airborne", "--start-position", "0,0,1", "--sensing", "perfect",
-                "--setpoint-log", str(splog)]
+                "--setpoint-log", str(splog), "--insecure"]
         procs: list[subprocess.Popen] = []
         try:
             if kind == "udp":

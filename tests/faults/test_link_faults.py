@@ -178,8 +178,10 @@ def test_emulator_restart_mid_flight_is_detected_and_ends_with_motors_off(tmp_pa
 
 
 def test_a_reboot_command_in_flight_is_detected_and_ends_with_motors_off(tmp_path):
-    """A third party holding the key reboots the vehicle: the thrust lock engages (motors off, it falls, as
-    a real one would); its HEARTBEAT says STANDBY while we command thrust -> 'vehicle rebooted in flight'."""
+    """A third party holding the key and the ground station's identity (255/190, on its own signing link
+    id 1) reboots the vehicle: the thrust lock engages (motors off, it falls, as a real one would); its
+    HEARTBEAT says STANDBY while we command thrust -> 'vehicle rebooted in flight'. (A keyed sender with
+    other ids is refused by the vehicle's pairing: tests/security/test_reflection.py.)"""
     key = make_key(tmp_path)
     truth = tmp_path / "truth.csv"
     emu, port = realtime_emulator(key, truth)
@@ -190,8 +192,8 @@ def test_a_reboot_command_in_flight_is_detected_and_ends_with_motors_off(tmp_pat
         time.sleep(1.0)
         import socket
 
-        third = SigningState.from_key_file(key, 254, 190)
-        codec = new_secure_codec(254, 190)
+        third = SigningState(key.read_bytes(), link_id=1)  # not the ground station's state file
+        codec = new_secure_codec(255, 190)
         third.attach(codec)
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.sendto(bytes(codec.command_long_encode(1, 1, mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0, 1, 0, 0, 0,

@@ -19,11 +19,13 @@ CLI = str(Path(sys.executable).with_name("firmware-sim"))
 
 
 class Sim:
-    """A running emulator process."""
+    """A running emulator process; ``--insecure`` unless ``--key-file`` is given (the protocol tests talk
+    unsigned on purpose; by default a hand-started emulator generates a key and refuses them)."""
 
     def __init__(self, *args: str, timeout_s: float = 10.0) -> None:
+        insecure = () if "--key-file" in args or "--insecure" in args else ("--insecure",)
         self.proc = subprocess.Popen(
-            [CLI, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            [CLI, *args, *insecure], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
         )
         ready, _, _ = select.select([self.proc.stdout], [], [], timeout_s)
         if not ready:

@@ -1,5 +1,6 @@
 """The real CLI over real loopback UDP, driven by a pymavlink client."""
 
+import json
 import math
 import re
 import signal
@@ -34,7 +35,10 @@ def test_ready_line_and_clean_exit_on_sigint():
     assert sim.port > 0
     sim.signal(signal.SIGINT)
     assert sim.proc.wait(10) == 0
-    assert sim.proc.stdout.read() == ""  # exactly one line on stdout
+    rest = sim.proc.stdout.read().splitlines()  # READY, then one STATS line at exit
+    assert len(rest) == 1
+    assert rest[0].startswith("STATS {")
+    assert json.loads(rest[0][6:])["rx_messages"] == 0
 
 
 def test_client_flies_an_attitude_sequence_in_lockstep(lockstep):

@@ -184,7 +184,7 @@ def test_udpin_url_receives_an_emulator_that_connects_to_it():
     with open_link("udpin://127.0.0.1:0") as link:
         port = link.transport.local_address[1]
         child = subprocess.Popen(
-            [sys.executable, "-m", "firmware_sim", "--connect", f"udpout:127.0.0.1:{port}"],
+            [sys.executable, "-m", "firmware_sim", "--connect", f"udpout:127.0.0.1:{port}", "--insecure"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )
         try:

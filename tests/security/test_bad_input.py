@@ -75,6 +75,11 @@ CASES = [
     Case("emulator key missing", ("firmware_sim", "--key-file", "{dir}/missing.key"), 2, "does not exist"),
     Case("emulator port in use", ("firmware_sim", "--listen", "udpin:127.0.0.1:{port}"), 2, "Address already in use"),
     Case("emulator non-loopback host", ("firmware_sim", "--listen", "udpin:10.1.2.3:5"), 2, "not loopback"),
+    Case("emulator --insecure with a key", ("firmware_sim", "--insecure", "--key-file", "{dir}/good.key"), 2,
+         "drop one of them"),
+    Case("emulator CRTP without --insecure", ("firmware_sim", "--crtp-udp", "127.0.0.1:0"), 2, "add --insecure"),
+    Case("keygen --passphrase, nothing on stdin", ("gcs.cli", "keygen", "{dir}/p.key", "--passphrase"), 3,
+         "no passphrase on standard input"),
     Case("impair non-loopback target", ("gcs.cli", "impair", "--to", "10.0.0.1:5"), 3, "not a loopback"),
     Case("impair loss out of range", ("gcs.cli", "impair", "--to", "127.0.0.1:5", "--loss", "2"), 3, "0..1"),
     Case("impair port in use", ("gcs.cli", "impair", "--to", "127.0.0.1:5", "--listen", "{port}"), 3,
@@ -106,7 +111,8 @@ def results(tmp_path_factory):
             (d / "m.yaml").write_bytes(case.mission_bytes)
         argv = [a.replace("{dir}", str(d)).replace("{port}", str(port)) for a in case.argv]
         return subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True, timeout=120, cwd=d,
-                              check=False, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin", "HOME": str(d)})
+                              check=False, stdin=subprocess.DEVNULL,
+                              env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin", "HOME": str(d)})
 
     try:
         with ThreadPoolExecutor(4) as pool:

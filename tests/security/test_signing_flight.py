@@ -281,6 +281,11 @@ def test_sitl_signs_by_default_with_an_ephemeral_key_that_leaves_no_trace(tmp_pa
     assert sig["vehicle"]["goodsig"] == s["link_stats"]["frames_out"]  # the emulator checked every frame
     assert sig["vehicle_refused"] == 0
     assert list(tmpdir.iterdir()) == []  # the key (and its folder) are gone
+    vf = s["vehicle_frames"]  # the emulator's own counts, in summary.json
+    assert vf["source"] == "emulator STATS at exit"
+    assert vf["rx_messages"] == s["link_stats"]["frames_out"]
+    assert vf["rx_bad"] == vf["sig_refused"] == vf["own_id_refused"] == vf["unpaired_refused"] == 0
+    assert vf["sys_status"]["errors_comm"] == 0
     assert s["iae"] <= 0.35
 
 

@@ -1,0 +1,57 @@
+"""How a hand-started emulator gets its signing key: ``--key-file``, a generated key, or ``--insecure``.
+
+Without ``--key-file`` and without ``--insecure`` the emulator does not accept unsigned commands from
+any local process: it makes a fresh random key in a private temporary folder (mode 0700, the key 0600),
+says where on stderr (``firmware-sim: signing with a generated key PATH ...``) so the ground station
+can be given the same path (``gcs fly --key PATH``), and deletes the folder at exit. ``--insecure``
+turns signing off (anyone on the machine can then command the vehicle; docs/security.md).
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from protocols.signing import SigningState, write_key_file
+
+GENERATED_KEY_NAME = "vehicle.key"
+
+
+@dataclass
+class VehicleKey:
+    """The emulator's signing: ``signing`` None when insecure; ``generated_dir`` is removed by ``close``."""
+
+    signing: SigningState | None
+    path: Path | None = None
+    generated_dir: Path | None = None
+
+    def announce(self, say: TextIO = sys.stderr) -> None:
+        """One stderr line when there is no key file of the user's: the generated key's path, or --insecure."""
+        if self.signing is None:
+            say.write("firmware-sim: --insecure: MAVLink signing is off; any local process can command the vehicle\n")
+        elif self.generated_dir is not None:
+            say.write(f"firmware-sim: signing with a generated key {self.path} (give the ground station the same "
+                      f"file: gcs fly --link ... --key {self.path}); --insecure accepts unsigned commands instead\n")
+        say.flush()
+
+    def close(self) -> None:
+        """Remove a generated key and its folder (and any timestamp files a peer wrote next to it)."""
+        if self.generated_dir is not None:
+            shutil.rmtree(self.generated_dir, ignore_errors=True)
+            self.generated_dir = None
+
+
+def open_vehicle_key(key_file: str | None, insecure: bool, sysid: int = 1, compid: int = 1) -> VehicleKey:
+    """The key to sign with (KeyFileError from a bad ``key_file``); a generated one if neither is given."""
+    if key_file is not None:
+        return VehicleKey(SigningState.from_key_file(key_file, sysid, compid), Path(key_file))
+    if insecure:
+        return VehicleKey(None)
+    folder = Path(tempfile.mkdtemp(prefix="firmware-sim-key-"))  # mode 0700
+    path = folder / GENERATED_KEY_NAME
+    key = write_key_file(path)
+    return VehicleKey(SigningState(key, 0, None, "generated"), path, folder)
