@@ -82,7 +82,7 @@ def cmd_impair(args: argparse.Namespace) -> int:
                             imp if args.direction in ("both", "down") else none,
                             listen=("127.0.0.1", args.listen), seed=args.seed)
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
     print(f"READY udp 127.0.0.1:{proxy.port}", flush=True)
     try:
@@ -239,14 +239,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def signal_name(signum: int) -> str:
+    """SIGTERM, SIGHUP, ..."""
+    import signal
+
+    return signal.Signals(signum).name
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `gcs` console script; user errors print one line and exit non-zero."""
+    from gcs.signals import Terminated, ending_signals
+
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        with ending_signals():  # SIGTERM / SIGHUP clean up like Ctrl-C (gcs/signals.py)
+            return int(args.func(args))
     except GcsError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Terminated as exc:
+        print(f"error: terminated by {signal_name(exc.signum)}; children and servers stopped", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130

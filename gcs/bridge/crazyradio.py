@@ -431,7 +431,7 @@ def bridge_main(options: BridgeOptions, progress: Callable[[str], None] = print)
     def _stop(_sig: int, _frame: object) -> None:
         bridge.stop = True
 
-    old = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)}
     try:
         bridge.run(ready=lambda url: progress(f"READY bridge {url} crazyradio {options.uri}"))
     finally:

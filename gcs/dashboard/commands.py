@@ -41,13 +41,17 @@ def _serve(web_port: int, grpc_port: int, progress: Callable[[str], None]) -> Lo
     return server
 
 
-def _hold(server: LoopbackServer, progress: Callable[[str], None]) -> None:
-    progress("serving on loopback; Ctrl-C to stop")
+def _hold(server: LoopbackServer, progress: Callable[[str], None], until: float | None = None) -> None:
+    """Keep serving until Ctrl-C (SIGTERM, SIGHUP: gcs/signals.py), the server exits, or ``until``
+    (time.monotonic()) passes."""
+    progress("serving on loopback; Ctrl-C to stop" if until is None else
+             f"serving on loopback for {max(0.0, until - time.monotonic()):.1f} s more (--duration); Ctrl-C to stop")
     try:
-        while server.proc.poll() is None:
-            time.sleep(0.5)
-    except KeyboardInterrupt:
-        pass
+        while server.proc.poll() is None and (until is None or time.monotonic() < until):
+            time.sleep(min(0.5, max(0.01, until - time.monotonic())) if until is not None else 0.5)
+    except KeyboardInterrupt as exc:
+        if type(exc) is not KeyboardInterrupt:  # SIGTERM / SIGHUP: the caller's finally stops the server
+            raise
 
 
 def dashboard_main(
@@ -68,6 +72,7 @@ def dashboard_main(
     from gcs.dashboard.live import run_dashboard
 
     config = bus_config(zenoh_config, connect, port)
+    until = None if duration_s is None else time.monotonic() + duration_s  # --duration ends --serve too
     server = None
     if rrd is not None:
         target_for = _rrd_for(rrd)
@@ -88,7 +93,7 @@ def dashboard_main(
         if run.bad_payloads:
             progress(f"dashboard: {run.bad_payloads} payloads rejected (last: {run.last_error})")
         if server is not None and not exit_when_done:
-            _hold(server, progress)
+            _hold(server, progress, until)
     finally:
         if server is not None:
             server.stop()

@@ -85,8 +85,10 @@ def run_dashboard(
                 b.publish_link(m.value)
             else:
                 b.set_flight(m.value)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         progress("dashboard: interrupted")
+        if type(exc) is not KeyboardInterrupt:  # SIGTERM / SIGHUP (gcs/signals.py): end the command, not the wait
+            raise
     finally:
         run.bad_payloads, run.last_error = sub.bad_payloads, sub.last_error
         sub.close()

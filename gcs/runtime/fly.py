@@ -73,7 +73,8 @@ def flight_dir(request: FlyRequest, name: str, wall: Callable[[], float] = time.
 
 @contextlib.contextmanager
 def sigint_flag() -> Iterator[Callable[[], bool]]:
-    """Ctrl-C sets a flag the loop checks each tick (a second Ctrl-C raises KeyboardInterrupt)."""
+    """Ctrl-C (or SIGTERM, SIGHUP) sets a flag the loop checks each tick: the flight lands and its record is
+    written; a second one raises KeyboardInterrupt."""
     hit = threading.Event()
     if threading.current_thread() is not threading.main_thread():
         yield hit.is_set
@@ -84,11 +85,12 @@ def sigint_flag() -> Iterator[Callable[[], bool]]:
             raise KeyboardInterrupt
         hit.set()
 
-    old = signal.signal(signal.SIGINT, handler)
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
         yield hit.is_set
     finally:
-        signal.signal(signal.SIGINT, old)
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def _signing_for(request: FlyRequest, mission: Any, is_sitl: bool, tmp: Path) -> tuple[Any, Path | None]:
