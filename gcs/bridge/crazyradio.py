@@ -18,6 +18,10 @@ Signing (``key_file``, docs/security.md): with a key the bridge signs everything
 unsigned or badly signed frames (counted, never forwarded), and only a sender with a good signature
 becomes the peer its telemetry goes to: another local process cannot command the motors or divert the
 telemetry. The signing timestamps persist next to the key, as for the emulator.
+Own ids and pairing (as the emulator, docs/security.md): a frame carrying the bridge's own (sysid,
+compid) is a reflection, refused and counted (``mavlink_own_id_refused``); the bridge pairs with the
+first ground station it accepts a frame from and refuses every other sender (``mavlink_unpaired_refused``,
+never the peer) until the paired one has been silent ``PAIR_RELEASE_S``.
 
 Link loss: no log packet for ``link_timeout_s`` (or cflib reporting the link lost) -> HEARTBEAT
 system_status CRITICAL (the firmware's watchdog levels out without setpoints) and a STATUSTEXT; lost for
@@ -50,6 +54,8 @@ from protocols.vehicle_telemetry import local_position_ned_fields
 
 DEFAULT_LISTEN = "udpin://127.0.0.1:14570"
 LOCK_AFTER_S = 2.0  # s: the firmware's watchdog locks after this long without setpoints while flying
+PAIR_RELEASE_S = 1.0  # s without a frame from the paired ground station before another may pair (as the emulator)
+
 _SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
             | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
 
@@ -86,6 +92,7 @@ class BridgeStats:
     mavlink_bad: int = 0
     mavlink_sig_refused: int = 0  # frames refused by signing: unsigned, bad signature or replayed
     mavlink_own_id_refused: int = 0  # frames carrying the bridge's own (sysid, compid): reflections
+    mavlink_unpaired_refused: int = 0  # frames from a sender other than the paired ground station
     setpoints_forwarded: int = 0
     setpoints_rejected: int = 0
     state_packets: int = 0
@@ -140,6 +147,9 @@ class CrazyradioBridge:
                 raise LinkError(str(e)) from None
             self.signing.attach(self.tx, self.rx)
         self._next_sig_save = 0.0
+        self.paired: tuple[int, int] | None = None  # the ground station obeyed (as the emulator: docs/security.md)
+        self._paired_wall = -math.inf
+        self._from_paired = False  # the datagram being handled held a frame from the paired sender
         self._factory = crazyflie_factory
         self.cf: Any = None
         self._last_log_s = -math.inf
@@ -242,6 +252,9 @@ class CrazyradioBridge:
                     self.stats.mavlink_bad += 1
                 continue
             self.stats.mavlink_in += 1
+            if not self._paired_sender((msg.get_srcSystem(), msg.get_srcComponent()), kind):
+                self.stats.mavlink_unpaired_refused += 1
+                continue
             if getattr(msg, "target_system", 0) not in (0, self.opt.sysid):
                 continue
             if kind == "SET_ATTITUDE_TARGET":
@@ -257,15 +270,29 @@ class CrazyradioBridge:
                     self.tx.command_ack_send(msg.command, mavlink.MAV_RESULT_UNSUPPORTED, 0, 0,
                                              msg.get_srcSystem(), msg.get_srcComponent())
 
+    def _paired_sender(self, src: tuple[int, int], kind: str) -> bool:
+        """Pair with the first sender; then True only for it (released after PAIR_RELEASE_S of its silence)."""
+        now = self.wall()
+        if self.paired is not None and src != self.paired and now - self._paired_wall > PAIR_RELEASE_S:
+            self.paired = None
+        if self.paired is None:
+            if kind == "RADIO_STATUS":
+                return True
+            self.paired = src
+        if src != self.paired:
+            return False
+        self._paired_wall = now
+        self._from_paired = True
+        return True
+
     def _receive(self, datagrams: list[bytes]) -> None:
-        """Handle a batch; with signing, the peer (the last sender) is kept only if it signed well."""
-        good_before_last = 0
-        for i, data in enumerate(datagrams):
-            if i == len(datagrams) - 1:
-                good_before_last = self.rx.signing.goodsig_count
+        """Handle a batch; the peer (the last sender) is kept only if its datagram held a frame accepted from
+        the paired ground station (with signing: a good signature, not our own ids)."""
+        for data in datagrams:
+            self._from_paired = False
             self._handle(data)
-        if datagrams and self.signing is not None:
-            self.transport.settle_peer(self.rx.signing.goodsig_count > good_before_last)
+        if datagrams:
+            self.transport.settle_peer(self._from_paired)
 
     def _forward(self, msg: Any) -> None:
         try:
