@@ -89,18 +89,14 @@ def test_mavproxy_with_the_passphrase_reads_the_parameters_of_a_signed_emulator(
         mp.stdin.write("param show RATE_RLL_KD\n")
         mp.stdin.flush()
         line = out.wait_for("RATE_RLL_KD", 10)
-        assert line is not None
-        assert float(line.split()[-1]) == 2.5
+        assert line is not None, out.all[-20:]
+        assert float(line.split()[-1]) == 2.5, out.all[-20:]
     finally:
-        mp.terminate()
-        try:
-            mp.wait(10)
-        except subprocess.TimeoutExpired:
-            mp.kill()
-            mp.wait(5)
+        mp.kill()  # a third-party client: nothing of its state matters here, and terminate() takes ~10 s
+        mp.wait(10)
         stats = stop_with_stats(emu)
     assert stats is not None
-    assert stats["sig_refused"] == 0  # MAVProxy signed everything it sent with the same key
+    assert stats["sig_refused"] == 0, stats  # MAVProxy signed everything it sent with the same key
     assert stats["signing"]["goodsig"] == stats["rx_messages"] > 0
 
 
@@ -120,12 +116,8 @@ def test_mavproxy_without_the_passphrase_gets_nothing_from_a_signed_emulator(tmp
         out = Lines(mp.stdout)
         assert out.wait_for("Detected vehicle", 4) is None  # the vehicle stays silent to it
     finally:
-        mp.terminate()
-        try:
-            mp.wait(10)
-        except subprocess.TimeoutExpired:
-            mp.kill()
-            mp.wait(5)
+        mp.kill()  # a third-party client: nothing of its state matters here, and terminate() takes ~10 s
+        mp.wait(10)
         stats = stop_with_stats(emu)
     assert stats["rx_messages"] == 0
     assert stats["signing"]["unsigned_rejected"] >= 2  # its heartbeats, refused
