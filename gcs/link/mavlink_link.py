@@ -400,9 +400,12 @@ class MavlinkLink:
                 "is a vehicle (not another ground station) on this link?"
             )
         why = getattr(self.transport, "last_error", None)
+        hint = ("" if self.signing_state is not None else
+                "; a signing vehicle stays silent to an unsigned ground station (firmware-sim signs unless --insecure: "
+                "give its key with --key FILE)")
         return LinkError(
             f"no MAVLink heartbeat from {where} within {timeout_s:g} s; is the vehicle on and the URL right?"
-            + (f" ({why})" if why else "")
+            + (f" ({why})" if why else "") + hint
         )
 
     # ---- life -----------------------------------------------------------------------------------

@@ -256,6 +256,7 @@ def test_an_unsigned_ground_station_cannot_command_a_keyed_vehicle(tmp_path):
         stats = stop_emulator(emu)
     assert fly.returncode == 3
     assert "Traceback" not in stderr
+    assert "give its key with --key FILE" in stderr  # the hint for a hand-started (signing) emulator
     assert stats["signing"]["unsigned_rejected"] >= 2
     assert stats["setpoints"] == 0
 
