@@ -188,3 +188,20 @@ def test_firmware_sim_ends_cleanly_on_sighup_with_its_stats():
     stats = stop_with_stats(emu)
     assert stats is not None
     assert stats["rx_messages"] == 0
+
+
+def test_the_bridge_ends_cleanly_on_sighup_with_its_stats():
+    from tests.processes import start_emulator, start_ready, stop
+
+    emu, where = start_emulator("--crtp-udp", "127.0.0.1:0", "--start", "airborne", "--sensing", "perfect")
+    try:
+        bridge, _ = start_ready([sys.executable, "-m", "gcs.cli", "bridge", "crazyradio", "--uri", f"udp://{where}",
+                                 "--listen", "udpin://127.0.0.1:0"])
+        bridge.send_signal(signal.SIGHUP)
+        bridge.wait(20)
+        assert bridge.returncode == 0
+        stats = stop_with_stats(bridge)
+    finally:
+        stop(emu)
+    assert stats is not None
+    assert stats["mavlink_in"] == 0
