@@ -76,8 +76,13 @@ def cmd_keygen(args: argparse.Namespace) -> int:
     from gcs.errors import LinkError
     from protocols.signing import KeyFileError, write_key_file
 
+    key = None
+    if getattr(args, "passphrase", False):  # MAVProxy's key for a passphrase read from stdin (gcs/link/passphrase.py)
+        from gcs.link.passphrase import key_from_passphrase, read_passphrase
+
+        key = key_from_passphrase(read_passphrase())
     try:
-        write_key_file(args.path, force=args.force)
+        write_key_file(args.path, force=args.force, key=key)
     except KeyFileError as exc:
         raise LinkError(str(exc)) from None
     print(f"signing key written to {args.path} (mode 0600); give it to the vehicle too "
@@ -102,7 +107,7 @@ def cmd_impair(args: argparse.Namespace) -> int:
                             imp if args.direction in ("both", "down") else none,
                             listen=("127.0.0.1", args.listen), seed=args.seed)
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
     print(f"READY udp 127.0.0.1:{proxy.port}", flush=True)
     try:
@@ -240,6 +245,8 @@ def build_parser() -> argparse.ArgumentParser:
     k = sub.add_parser("keygen", help="write a new MAVLink 2 signing key file (32 bytes, mode 0600)")
     k.add_argument("path", type=Path, help="key file to create")
     k.add_argument("--force", action="store_true", help="replace an existing key file")
+    k.add_argument("--passphrase", action="store_true",
+                   help="derive the key from a passphrase read from stdin, as MAVProxy does (signing key PASSPHRASE)")
     k.set_defaults(func=cmd_keygen)
     i = sub.add_parser("impair", help="loopback UDP proxy with loss, delay, jitter, duplication, reordering, "
                                       "corruption and outages (tests and demos; docs/faults.md)")
@@ -260,14 +267,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def signal_name(signum: int) -> str:
+    """SIGTERM, SIGHUP, ..."""
+    import signal
+
+    return signal.Signals(signum).name
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `gcs` console script; user errors print one line and exit non-zero."""
+    from gcs.signals import Terminated, ending_signals
+
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        with ending_signals():  # SIGTERM / SIGHUP clean up like Ctrl-C (gcs/signals.py)
+            return int(args.func(args))
     except GcsError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Terminated as exc:
+        print(f"error: terminated by {signal_name(exc.signum)}; children and servers stopped", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130

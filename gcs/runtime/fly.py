@@ -32,6 +32,7 @@ from gcs.planning.plan_file import write_plan
 from gcs.runtime.clock import Clock, LockstepClock, WallClock
 from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
 from gcs.runtime.link_log import LinkLog
+from gcs.runtime.private_folder import make_files_private, make_private_folder, refuse_key_inside
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
 from protocols.loco_room import anchors_arg
@@ -74,7 +75,8 @@ def flight_dir(request: FlyRequest, name: str, wall: Callable[[], float] = time.
 
 @contextlib.contextmanager
 def sigint_flag() -> Iterator[Callable[[], bool]]:
-    """Ctrl-C sets a flag the loop checks each tick (a second Ctrl-C raises KeyboardInterrupt)."""
+    """Ctrl-C (or SIGTERM, SIGHUP) sets a flag the loop checks each tick: the flight lands and its record is
+    written; a second one raises KeyboardInterrupt."""
     hit = threading.Event()
     if threading.current_thread() is not threading.main_thread():
         yield hit.is_set
@@ -85,11 +87,12 @@ def sigint_flag() -> Iterator[Callable[[], bool]]:
             raise KeyboardInterrupt
         hit.set()
 
-    old = signal.signal(signal.SIGINT, handler)
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
         yield hit.is_set
     finally:
-        signal.signal(signal.SIGINT, old)
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def _signing_for(request: FlyRequest, mission: Any, is_sitl: bool, tmp: Path) -> tuple[Any, Path | None]:
@@ -115,6 +118,16 @@ def _signing_for(request: FlyRequest, mission: Any, is_sitl: bool, tmp: Path) ->
         return SigningState(write_key_file(path), source="ephemeral"), path
     except KeyFileError as exc:
         raise LinkError(str(exc)) from None
+
+
+def vehicle_frames(stats: dict[str, Any] | None, sys_status: dict[str, int] | None) -> dict[str, Any]:
+    """What the vehicle refused or could not parse (docs/security.md): the emulator's STATS line at exit
+    (sitl only; else these figures are None, not measured), and the vehicle's last SYS_STATUS counters
+    (``errors_comm`` = malformed + refused frames together; None if no SYS_STATUS arrived)."""
+    keys = ("rx_messages", "rx_bad", "sig_refused", "own_id_refused", "unpaired_refused", "rx_foreign",
+            "setpoints_rejected")
+    return {"source": "emulator STATS at exit" if stats is not None else None,
+            **{k: (stats.get(k) if stats is not None else None) for k in keys}, "sys_status": sys_status}
 
 
 def _write_events(folder: Path, runner: FlightRunner | None) -> None:
@@ -239,10 +252,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         raise GcsError(f"{mission.source}: the plan fails its dense check ({result.report.dense.violations[0]}); "
                        "see `gcs plan` for the report")
     folder = flight_dir(request, mission.name)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise GcsError(f"cannot create the flight folder {folder}: {exc.strerror}; choose --out") from None
+    refuse_key_inside(folder, key_for_vehicle if signing is not None and signing.source == "file" else None)
+    make_private_folder(folder)  # 0700 before anything is written; its files 0600 at the end
     write_plan(result, folder / "plan.json")
     if sitl is not None:
         sitl = dataclasses.replace(sitl, truth_log=str(folder / "truth.csv"))
@@ -319,6 +330,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         _write_json(folder / "summary.json", summary)
         _write_events(folder, runner)
         link_log.write(folder)
+        make_files_private(folder)
     g = summary["guarantees"]
     truth = summary.get("iae_truth")
     progress(f"{outcome.reason}: IAE {summary['iae']:.4f} m s (estimate)"
@@ -364,9 +376,10 @@ def _summary(flown: dict[str, Any], url: str, lockstep: bool, sitl: Any, with_tr
         sig = link.signing_report()
         process = getattr(link.transport, "process", None)
         vehicle_stats = getattr(process, "exit_stats", None)
-        if vehicle_stats is not None:  # sitl: what the emulator refused (its STATS line at exit)
+        if vehicle_stats is not None and sig.get("enabled"):  # sitl: what the emulator refused (STATS at exit)
             sig = {**sig, "vehicle": vehicle_stats.get("signing"), "vehicle_refused": vehicle_stats.get("sig_refused")}
         data["link_stats"] = {**link.stats.as_dict(), "timesync": link.timesync.report(), "signing": sig}
+        data["vehicle_frames"] = vehicle_frames(vehicle_stats, link.last_sys_status)
     me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     data["timing"] = {
         "wall_time_s": wall_s,
