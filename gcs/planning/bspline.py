@@ -26,13 +26,25 @@ def clamped_uniform_knots(t0: float, tf: float, degree: int, n_ctrl: int) -> Arr
     return np.concatenate([np.full(degree + 1, t0), interior, np.full(degree + 1, tf)])
 
 
+END_ULPS = 64  # how many units in the last place of max(|t0|, |tf|) still count as "at the end"
+
+
+def snap_to_ends(t: Array, t0: float, tf: float) -> Array:
+    """t with the values within rounding of t0 or tf (END_ULPS ulps) set exactly to t0 or tf."""
+    tol = END_ULPS * np.spacing(max(abs(t0), abs(tf), 1.0))
+    t = np.where(np.abs(t - tf) <= tol, tf, t)
+    return np.where(np.abs(t - t0) <= tol, t0, t)
+
+
 def basis_matrix(knots: Array, degree: int, t: Array | float) -> Array:
     """B_{i,degree}(t) for every i (columns) and every t (rows), the recursion of eq. (19a)-(19b).
 
-    The last non-empty knot interval is closed on the right so that t = t_f is inside the spline.
+    The last non-empty knot interval is closed on the right so that t = t_f is inside the spline, and
+    a t within rounding of an end (END_ULPS units in the last place of the span) is that end: a
+    Greville point computed as 24.695000000000004 for t_f = 24.695 must not get a zero row.
     """
-    t = np.atleast_1d(np.asarray(t, dtype=float))
     knots = np.asarray(knots, dtype=float)
+    t = snap_to_ends(np.atleast_1d(np.asarray(t, dtype=float)), float(knots[0]), float(knots[-1]))
     n_int = len(knots) - 1
     last = int(np.nonzero(knots[1:] > knots[:-1])[0][-1])
     # (19a): indicator of [tau_i, tau_{i+1}); the last non-empty interval also takes t = tau_m.
@@ -90,8 +102,11 @@ def greville(knots: Array, degree: int) -> Array:
     """Greville abscissae: the averages of degree consecutive interior knots (one per control point)."""
     n_ctrl = len(knots) - degree - 1
     if degree == 0:
-        return 0.5 * (knots[:-1] + knots[1:])
-    return np.array([knots[i + 1 : i + degree + 1].mean() for i in range(n_ctrl)])
+        g = 0.5 * (knots[:-1] + knots[1:])
+    else:
+        g = np.array([knots[i + 1 : i + degree + 1].mean() for i in range(n_ctrl)])
+    # A mean of copies of t_f can round one ulp above t_f: the abscissae stay in [t0, tf].
+    return np.clip(g, knots[0], knots[-1])
 
 
 def refine_knots(knots: Array, factor: int) -> Array:

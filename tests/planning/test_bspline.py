@@ -14,6 +14,7 @@ from gcs.planning.bspline import (
     piecewise_taylor,
     refine_knots,
     refinement_matrix,
+    snap_to_ends,
 )
 
 shapes = st.tuples(st.integers(1, 7), st.integers(0, 12)).map(lambda dn: (dn[0], dn[0] + 1 + dn[1]))
@@ -87,6 +88,38 @@ def test_refinement_is_exact_and_control_polygon_converges(shape, factor, seed):
     np.testing.assert_allclose(basis_matrix(fine, degree, t) @ (R @ P), basis_matrix(knots, degree, t) @ P, atol=1e-10)
     np.testing.assert_allclose(R.sum(axis=1), 1.0, atol=1e-10)  # convex combinations of the old points
     assert np.all(R >= -1e-10)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(2, 5),  # degree of the flat output
+    st.integers(0, 14),  # control points beyond the least
+    st.integers(1, 5),  # refinement factor
+    st.floats(-50.0, 50.0, allow_nan=False),  # t0, not a round number
+    st.floats(0.3, 80.0, allow_nan=False),  # duration, not a round number
+)
+def test_end_points_within_rounding_belong_to_the_last_interval(degree, extra, factor, t0, span):
+    """The acceleration spline of any plan refines without a singular matrix, whatever t0 and tf are.
+
+    The refined Greville points include t_f computed as a mean of copies of t_f, which can round one ulp
+    above it (24.695000000000004 for 24.695); every basis row must still sum to 1 there.
+    """
+    n = degree + 1 + extra
+    tf = t0 + span
+    knots = clamped_uniform_knots(t0, tf, degree, n)
+    k2, _, p2 = derivative_chain(knots, degree, min(2, degree))
+    fine = refine_knots(k2, factor)
+    R = refinement_matrix(k2, p2, fine)
+    assert np.all(np.isfinite(R))
+    np.testing.assert_allclose(R.sum(axis=1), 1.0, atol=1e-9)
+    ulp = np.spacing(max(abs(t0), abs(tf), 1.0))
+    near = np.array([t0, t0 - 3 * ulp, t0 + 3 * ulp, tf, tf - 3 * ulp, tf + 3 * ulp, tf + 40 * ulp])
+    B = basis_matrix(fine, p2, near)
+    np.testing.assert_allclose(B.sum(axis=1), 1.0, atol=1e-9)
+    # Snapped end points are the ends exactly: the last basis function is 1 at t_f and its neighbours.
+    assert np.all(B[3:, -1] == 1.0)
+    assert np.all(B[:2, 0] == 1.0)
+    assert snap_to_ends(np.array([tf + 1e-6 * max(span, 1.0)]), t0, tf)[0] > tf  # far off is not snapped
 
 
 def test_gram_matrix_is_the_integral_of_basis_products():
