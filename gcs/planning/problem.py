@@ -1,4 +1,8 @@
-"""The constrained minimal-length problem (32) as a CasADi/IPOPT program, built once per structure.
+"""The minimal-length problem (32) as a CasADi/IPOPT program, built once per structure.
+
+Used for the sampled mode (its set (31) is not convex: IPOPT finds a local optimum) and, as the
+baseline and the second method of tests/benchmarks/bench_planner.py, for the certified mode; the
+planner solves the certified mode as a cone program (gcs/planning/conic.py).
 
 Decision variables: the control points P of eq. (21). The linear equalities (25), (26), (28) are
 eliminated exactly, P = P_p(W) + N Z with N a null-space basis of the equality map, so IPOPT only
@@ -19,16 +23,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from gcs.planning.bspline import (
-    Array,
-    basis_matrix,
-    clamped_uniform_knots,
-    derivative_chain,
-    gram_matrix,
-    greville,
-    refine_knots,
-    refinement_matrix,
-)
+from gcs.planning.bspline import Array
+from gcs.planning.matrices import Limits, Structure, build_matrices, worst_violation
 
 IPOPT_OPTIONS = {
     "ipopt.print_level": 0,
@@ -41,27 +37,6 @@ IPOPT_OPTIONS = {
     "record_time": True,
     "expand": True,
 }
-
-
-@dataclass(frozen=True)
-class Structure:
-    """What fixes the shape of the program (everything else is a parameter of the solve)."""
-
-    degree: int
-    n_ctrl: int
-    waypoint_times_s: tuple[float, ...]
-    mode: str  # "certified" | "sampled"
-    n_samples: int
-    refine: int
-
-
-@dataclass(frozen=True)
-class Limits:
-    """The numbers of (29)-(31)."""
-
-    eps_d: float  # rad
-    delta_g: float  # m/s^2
-    g: float  # m/s^2
 
 
 @dataclass(frozen=True)
@@ -80,44 +55,12 @@ class LengthProblem:
 
     def __init__(self, s: Structure) -> None:
         self.structure = s
-        times = s.waypoint_times_s
-        t0, tf = times[0], times[-1]
-        p = s.degree
-        self.knots = clamped_uniform_knots(t0, tf, p, s.n_ctrl)
-        k1, D1, p1 = derivative_chain(self.knots, p, 1)
-        k2, D2, p2 = derivative_chain(self.knots, p, 2)
-        ends = np.array([t0, tf])
-        B0 = basis_matrix(self.knots, p, ends)
-        V0 = basis_matrix(k1, p1, ends) @ D1
-        A0 = basis_matrix(k2, p2, ends) @ D2
-        Bw = basis_matrix(self.knots, p, np.array(times[1:-1]))
-        # Rows: xi(t0), xi_dot(t0), xi_ddot(t0), xi(tf), xi_dot(tf), xi_ddot(tf), waypoints (25), (26), (28).
-        E = np.vstack([B0[:1], V0[:1], A0[:1], B0[1:], V0[1:], A0[1:], Bw])
-        if np.linalg.matrix_rank(E) < E.shape[0]:
-            raise ValueError(
-                f"{E.shape[0]} equality conditions (boundary + waypoints) but the spline of "
-                f"{s.n_ctrl} control points can only meet {np.linalg.matrix_rank(E)} of them"
-            )
-        self.E = E
-        self.E_pinv = np.linalg.pinv(E)
-        _, _, vt = np.linalg.svd(E)
-        self.N = vt[E.shape[0] :].T  # null space of E, (n_ctrl, n_free)
-        n_free = self.N.shape[1]
-        if n_free == 0:
-            raise ValueError("the spline has no freedom left after the boundary and waypoint conditions")
-        H = D1.T @ gram_matrix(k1, p1) @ D1  # cost (32): integral of |xi_dot|^2
-        self.H = 0.5 * (H + H.T)
-        if s.mode == "certified":
-            fine = refine_knots(k2, s.refine)
-            self.C = refinement_matrix(k2, p2, fine) @ D2
-            self.constraint_params = greville(fine, p2)  # where each refined control point acts
-        else:
-            ts = np.linspace(t0, tf, s.n_samples)
-            self.C = basis_matrix(k2, p2, ts) @ D2
-            self.constraint_params = ts
+        m = build_matrices(s)
+        self.knots, self.E, self.E_pinv, self.N, self.H = m.knots, m.E, m.E_pinv, m.N, m.H
+        self.C, self.constraint_params = m.C, m.constraint_params
         self.CN = self.C @ self.N
         self.HN = self.N.T @ self.H @ self.N
-        self._build(n_free)
+        self._build(self.N.shape[1])
 
     def _build(self, n_free: int) -> None:
         nc = self.C.shape[0]
@@ -184,15 +127,4 @@ class LengthProblem:
 
     def worst_violation(self, P: Array, lim: Limits) -> tuple[str, float, float]:
         """The most violated constraint group at P: (name, amount > 0 if violated, where)."""
-        Q = self.C @ P
-        Q[:, 2] += lim.g
-        kxy = np.hypot(Q[:, 0], Q[:, 1])
-        norm = np.linalg.norm(Q, axis=1)
-        checks = {
-            "tilt": kxy - math.tan(lim.eps_d) * Q[:, 2],
-            "thrust_upper": norm - (lim.g + lim.delta_g),
-            "thrust_lower": (lim.g - lim.delta_g) - (Q[:, 2] if self.structure.mode == "certified" else norm),
-        }
-        name, values = max(checks.items(), key=lambda kv: float(np.max(kv[1])))
-        i = int(np.argmax(values))
-        return name, float(values[i]), float(self.constraint_params[i])
+        return worst_violation(self.C, self.constraint_params, P, lim, self.structure.mode)

@@ -18,7 +18,9 @@ def format_report(result: PlanResult) -> str:
         f"hover {m.hover_s:g} s",
         f"spline: degree {m.spline.degree}, {m.spline.n_control_points} control points, mode {r.mode}"
         + (f" (refine {m.spline.refine})" if r.mode == "certified" else f" ({m.spline.n_samples} samples)"),
-        f"solver: {r.solver_status}, {r.iterations} iterations, solve {r.solve_time_s * 1e3:.1f} ms, "
+        f"solver: {r.solver} {r.solver_status}, {r.iterations} iterations, "
+        + ("" if r.duality_gap is None else f"duality gap {r.duality_gap:.1e} (rel {r.duality_gap_rel:.1e}), ")
+        + f"solve {r.solve_time_s * 1e3:.1f} ms, "
         f"build {r.build_time_s * 1e3:.1f} ms, plan total {r.plan_time_s * 1e3:.1f} ms",
         f"cost (32) integral |xi_dot|^2 dt = {r.cost:.6f} m^2/s",
         f"dense check at {c.n_times} times:",
