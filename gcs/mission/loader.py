@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 from yaml.nodes import Node, ScalarNode
 
+from gcs.control.design import thrust_limit_min
 from gcs.errors import MissionError
 from gcs.mission.checks import CONSTRUCTOR, INT, Checker, kind, one_line, show
 from gcs.mission.model import (
@@ -324,13 +325,15 @@ def _limits(ck: Checker, node: Node) -> tuple[float, float, float, float]:
         )
     t_node = lim["thrust_limit_m_s2"]
     thrust_limit = ck.number(t_node, "limits.thrust_limit_m_s2", lo=0.0, unit=" m/s^2")
-    if not thrust_limit > g + delta_g:
+    t_min = thrust_limit_min(math.radians(eps_d), delta_g, g)  # (53); >= g + delta_g, the band of (30)
+    if not thrust_limit > t_min:
         ck.fail(
             t_node,
             "limits.thrust_limit_m_s2",
             show(t_node),
-            f"the reference thrust band g + delta_g = {g + delta_g:g} m/s^2 does not fit under it (eqs. 4, 30)",
-            f"raise it above {g + delta_g:g} m/s^2 or lower delta_g",
+            f"eq. (53) needs more than {t_min:.4f} m/s^2 for eps_d = {eps_d:g} deg: the reference thrust band "
+            f"g + delta_g = {g + delta_g:g} m/s^2 with the tracker's corrections does not fit under it (eqs. 4, 30, 53)",
+            f"raise it above {math.ceil(t_min * 1e4) / 1e4:.4f} m/s^2 or lower eps_d_deg or delta_g",
         )
     return eps_d, delta_g, thrust_limit, g
 

@@ -372,6 +372,13 @@ CASES = [
         ["g + delta_g = 10.3005", "raise it above"],
     ),
     (
+        "thrust-limit-53",  # above the band of (30) (10.3005) but below (53): (53)'s number, rounded up
+        replace_once(P, "thrust_limit_m_s2: 20.18", "thrust_limit_m_s2: 10.4"),
+        "limits.thrust_limit_m_s2",
+        "thrust_limit_m_s2",
+        ["eq. (53) needs more than 10.4136", "raise it above 10.4137"],
+    ),
+    (
         "thrust-limit-equal",
         replace_once(P, "delta_g_over_g: 0.05", "delta_g_m_s2: 0.5").replace(
             "thrust_limit_m_s2: 20.18", "thrust_limit_m_s2: 10.31"
