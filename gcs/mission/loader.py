@@ -332,7 +332,8 @@ def _limits(ck: Checker, node: Node) -> tuple[float, float, float, float]:
             "limits.thrust_limit_m_s2",
             show(t_node),
             f"eq. (53) needs more than {t_min:.4f} m/s^2 for eps_d = {eps_d:g} deg: the reference thrust band "
-            f"g + delta_g = {g + delta_g:g} m/s^2 with the tracker's corrections does not fit under it (eqs. 4, 30, 53)",
+            f"g + delta_g = {g + delta_g:g} m/s^2 with the tracker's corrections does not fit under it "
+            "(eqs. 4, 30, 53)",
             f"raise it above {math.ceil(t_min * 1e4) / 1e4:.4f} m/s^2 or lower eps_d_deg or delta_g",
         )
     return eps_d, delta_g, thrust_limit, g
