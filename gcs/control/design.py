@@ -47,13 +47,14 @@ class DesignReport:
     """The figures behind a Design: existence conditions and the margins of (45)-(48)."""
 
     eps_c_min_deg: float  # smallest eps_c allowed by (52)
-    eps_c_derived: bool  # True if eps_c came from (52) rather than the mission
+    eps_c_derived: bool  # True if eps_c was derived (from (52) and the design) rather than the mission
     thrust_limit_min_m_s2: float  # smallest T_limit allowed by (53)
     max_abs_acc_m_s2: Vec3  # max |q_ddot_ref| of the plan, used in (46)
     authority_margin: float  # rho
     tilt_bound_deg: float  # right-hand side of (49): the largest |phi_r|, |theta_r| the bounds allow
     thrust_bound_m_s2: float  # right-hand side of (50): the largest T_r the bounds allow
     objective: float  # ||U||^2 of (51)
+    eps_c_design_min_deg: float | None = None  # smallest eps_c for which the choice of U exists (47), (60)
 
 
 def eps_c_min(eps_d: float, delta_g: float, g: float) -> float:
@@ -65,6 +66,40 @@ def thrust_limit_min(eps_d: float, delta_g: float, g: float) -> float:
     """Smallest thrust limit: sqrt((2g - (g - dg) cos eps_d)^2 + 2 sin^2 eps_d (g + dg)^2), eq. (53)."""
     vertical = 2.0 * g - (g - delta_g) * math.cos(eps_d)
     return math.sqrt(vertical**2 + 2.0 * math.sin(eps_d) ** 2 * (g + delta_g) ** 2)
+
+
+def eps_c_design_min(max_abs_acc: Vec3, g: float, margin: float = AUTHORITY_MARGIN) -> float:
+    """Smallest eps_c for which choose_bounds finds U: (47) at U_x = U_y = its floor and U_z = its floor.
+
+    With u_lo, z_lo the least U_xy and U_z of the module's choice, (60) gives U_z >= z_lo only if
+    tan(eps_c) >= sqrt(2) u_lo / (g - z_lo). (48) does not depend on eps_c; math.pi / 2 if g <= z_lo.
+    """
+    u_lo = authority_floor(max(max_abs_acc[0], max_abs_acc[1]), margin)
+    z_lo = authority_floor(max_abs_acc[2], margin)
+    if not g > z_lo:
+        return math.pi / 2
+    return math.atan(math.sqrt(2.0) * u_lo / (g - z_lo))
+
+
+def derive_eps_c(
+    max_abs_acc: Vec3, eps_d: float, delta_g: float, thrust_limit: float, g: float, margin: float = AUTHORITY_MARGIN
+) -> float:
+    """The smallest whole tenth of a degree above (52) and above eps_c_design_min for which the design succeeds.
+
+    Checked by running choose_bounds and bound_violations themselves (a few tenths at most), so the
+    derivation can never disagree with the design; the largest tried is 89.9 deg.
+    """
+    floor_deg = math.degrees(max(eps_c_min(eps_d, delta_g, g), eps_c_design_min(max_abs_acc, g, margin)))
+    tenth = math.floor(floor_deg * 10.0 + 1.0)
+    for k in range(tenth, min(tenth + 20, 900)):
+        eps_c = math.radians(k / 10.0)
+        try:
+            U = choose_bounds(max_abs_acc, eps_c, thrust_limit, g, margin)
+        except InfeasiblePlanError:
+            continue
+        if not bound_violations(U, max_abs_acc, eps_c, thrust_limit, g):
+            return eps_c
+    return math.radians(tenth / 10.0)  # the design then raises with its own reason (not eps_c: T_limit, plan)
 
 
 def uz_max(ux: float, uy: float, eps_c: float, thrust_limit: float, g: float) -> float:
@@ -120,6 +155,19 @@ def choose_bounds(
     def uz(u: float) -> float:
         return min(uz_max(u, u, eps_c, thrust_limit, g), z_cap)
 
+    by_thrust = min(uz_max(u_lo, u_lo, math.pi / 2 - 1e-12, thrust_limit, g), z_cap)
+    if by_thrust < z_lo:  # (48) or the cap of U_z: no eps_c can help
+        t_need = math.sqrt(2.0 * u_lo**2 + (g + z_lo) ** 2)
+        fix = (
+            f"use limits.thrust_limit_m_s2 > {math.ceil(t_need * 1e4) / 1e4:.4f} or a gentler plan"
+            if z_lo <= z_cap
+            else "use a gentler plan (larger times between waypoints)"
+        )
+        raise InfeasiblePlanError(
+            f"bound design: no U meets (45)-(48) for any eps_c: with U_x = U_y = {u_lo:.4f} m/s^2, (48) and U_z <= "
+            f"g - {AUTHORITY_FLOOR_M_S2} allow U_z = {by_thrust:.4f} < the floor max |z_ddot_ref| + lambda_min = "
+            f"{z_lo:.4f}; {fix}"
+        )
     if uz(u_lo) < z_lo:
         need = math.degrees(math.atan(math.sqrt(2.0) * u_lo / (g - z_lo)))
         raise InfeasiblePlanError(
@@ -159,8 +207,8 @@ def design_bounds(
         )
     derived = eps_c is None
     if eps_c is None:
-        # The smallest whole tenth of a degree strictly above the bound of (52).
-        eps_c = math.radians(math.floor(math.degrees(e_min) * 10.0 + 1.0) / 10.0)
+        # The smallest whole tenth of a degree above (52) for which the whole design (45)-(48) succeeds.
+        eps_c = derive_eps_c(max_abs_acc, eps_d, delta_g, thrust_limit, g, margin)
     elif not eps_c > e_min:
         raise InfeasiblePlanError(
             f"tracker.eps_c_deg = {math.degrees(eps_c):g} does not satisfy (52): it must exceed "
@@ -180,5 +228,6 @@ def design_bounds(
         tilt_bound_deg=math.degrees(tilt_bound(U, g)),
         thrust_bound_m_s2=thrust_bound(U, g),
         objective=U[0] ** 2 + U[1] ** 2 + U[2] ** 2,
+        eps_c_design_min_deg=math.degrees(eps_c_design_min(max_abs_acc, g, margin)),
     )
     return design, report

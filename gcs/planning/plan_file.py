@@ -48,6 +48,7 @@ def plan_to_dict(result: PlanResult) -> dict[str, Any]:
             "eps_c_deg": math.degrees(d.eps_c),
             "eps_c_min_deg": dr.eps_c_min_deg,
             "eps_c_derived": dr.eps_c_derived,
+            "eps_c_design_min_deg": dr.eps_c_design_min_deg,
             "U_m_s2": list(d.U),
             "K1": list(d.k1),
             "K2": list(d.k2),

@@ -35,7 +35,9 @@ def format_report(result: PlanResult) -> str:
         "  max |q_ddot|      x {:.4f}  y {:.4f}  z {:.4f} m/s^2".format(*c.max_abs_acc_m_s2),
         "bound design (section 4.2):",
         f"  eps_c = {math.degrees(d.eps_c):.4f} deg ({'derived from' if dr.eps_c_derived else 'mission; must exceed'}"
-        f" eq. 52: {dr.eps_c_min_deg:.4f} deg)",
+        f" eq. 52: {dr.eps_c_min_deg:.4f} deg"
+        + ("" if dr.eps_c_design_min_deg is None else f" and the design (47): {dr.eps_c_design_min_deg:.4f} deg")
+        + ")",
         f"  T_limit = {d.thrust_limit_m_s2:g} m/s^2 (eq. 53 needs > {dr.thrust_limit_min_m_s2:.4f})",
         f"  tilt bound (49) {dr.tilt_bound_deg:.4f} deg <= eps_c;  thrust bound (50) {dr.thrust_bound_m_s2:.4f} m/s^2"
         f" <= T_limit",

@@ -112,3 +112,46 @@ def test_proposition_4_4_conditions_suffice(eps_d_deg, dg_frac, fx, fy, fz, over
     assert not bound_violations(d.U, acc, eps_c, t_lim, G)
     assert tilt_bound(d.U, G) <= eps_c + 1e-9
     assert thrust_bound(d.U, G) <= t_lim * (1 + 1e-12)
+
+
+def test_derived_eps_c_is_the_smallest_tenth_for_which_the_whole_design_succeeds():
+    """The issue's case: (52) alone gives 7.2 deg (eps_d 4.157 deg, delta_g/g 0.098), but with this plan's
+    peak horizontal acceleration the choice of U needs tan(eps_c) >= sqrt(2) u_lo / (g - z_lo): 7.35 deg."""
+    eps_d, dg, acc = math.radians(4.157), 0.098 * G, (0.85, 0.85, 0.3)
+    assert round(math.degrees(eps_c_min(eps_d, dg, G)), 1) == 7.1
+    with pytest.raises(InfeasiblePlanError):  # what the derivation from (52) alone gave
+        design_bounds(acc, eps_d, dg, 20.18, G, (1, 1, 2), (2, 2, 3), eps_c=math.radians(7.2))
+    d, dr = design_bounds(acc, eps_d, dg, 20.18, G, (1, 1, 2), (2, 2, 3), eps_c=None)
+    assert dr.eps_c_derived
+    assert math.degrees(d.eps_c) == pytest.approx(7.4)
+    assert dr.eps_c_design_min_deg == pytest.approx(7.3543, abs=1e-4)
+    assert not bound_violations(d.U, acc, d.eps_c, 20.18, G)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.floats(1.0, 15.0),  # eps_d [deg]
+    st.floats(0.02, 0.2),  # delta_g / g
+    st.floats(0.0, 2.5),  # peak |x_ddot|
+    st.floats(0.0, 2.5),  # peak |y_ddot|
+    st.floats(0.0, 3.0),  # peak |z_ddot|
+)
+def test_derived_eps_c_succeeds_and_a_tenth_less_does_not(eps_d_deg, dg_frac, ax, ay, az):
+    """Whenever some eps_c works, the derived one works and is minimal: 0.1 deg less breaks (52) or the design."""
+    eps_d, dg, acc, t_lim = math.radians(eps_d_deg), dg_frac * G, (ax, ay, az), 20.18
+    try:
+        design_bounds(acc, eps_d, dg, t_lim, G, (1, 1, 1), (1, 1, 1), eps_c=math.radians(89.0))
+        some_eps_c_works = True
+    except InfeasiblePlanError:
+        some_eps_c_works = False
+    if not some_eps_c_works:  # the reason is (48), the U_z cap or the plan: the advice is not an eps_c
+        with pytest.raises(InfeasiblePlanError) as exc:
+            design_bounds(acc, eps_d, dg, t_lim, G, (1, 1, 1), (1, 1, 1), eps_c=None)
+        assert "tracker.eps_c_deg" not in str(exc.value)
+        return
+    d, _ = design_bounds(acc, eps_d, dg, t_lim, G, (1, 1, 1), (1, 1, 1), eps_c=None)
+    assert not bound_violations(d.U, acc, d.eps_c, t_lim, G)
+    smaller = d.eps_c - math.radians(0.1)
+    if smaller > eps_c_min(eps_d, dg, G):
+        with pytest.raises(InfeasiblePlanError):
+            design_bounds(acc, eps_d, dg, t_lim, G, (1, 1, 1), (1, 1, 1), eps_c=smaller)
