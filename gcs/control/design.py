@@ -110,6 +110,15 @@ def uz_max(ux: float, uy: float, eps_c: float, thrust_limit: float, g: float) ->
     return min(by_tilt, by_thrust)
 
 
+def _uz_grid(us: np.ndarray, eps_c: float, thrust_limit: float, g: float, z_cap: float) -> np.ndarray:
+    """min(uz_max(u, u, ...), z_cap) for every u of a grid, the same floating-point operations vectorized."""
+    r2 = us * us + us * us
+    by_tilt = g - np.sqrt(r2) / math.tan(eps_c)  # (60)
+    with np.errstate(invalid="ignore"):
+        by_thrust = np.where(thrust_limit**2 > r2, np.sqrt(np.maximum(thrust_limit**2 - r2, 0.0)) - g, -np.inf)  # (61)
+    return np.minimum(np.minimum(by_tilt, by_thrust), z_cap)
+
+
 def tilt_bound(U: Vec3, g: float) -> float:
     """Right-hand side of (49): arctan(sqrt(U_x^2 + U_y^2) / (g - U_z)), the largest |phi_r|, |theta_r|."""
     return math.atan2(math.hypot(U[0], U[1]), g - U[2])
@@ -181,7 +190,7 @@ def choose_bounds(
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if uz(mid) >= z_lo else (lo, mid)
     us = np.linspace(u_lo, lo, n_grid)
-    objective = [2.0 * u * u + uz(float(u)) ** 2 for u in us]
+    objective = 2.0 * us * us + _uz_grid(us, eps_c, thrust_limit, g, z_cap) ** 2
     best = float(us[int(np.argmax(objective))])
     return (best, best, uz(best))
 

@@ -71,14 +71,33 @@ class Plan:
         )
 
     def evaluate(self, t: Array, order: int = 0) -> Array:
-        """Vectorized evaluation of the order-th derivative at times t (clamped to [t0, tf]): (len(t), 3)."""
+        """Vectorized evaluation of the order-th derivative at times t (clamped to [t0, tf]): (len(t), 3).
+
+        Per interval j: sum_r C[j, r] r!/(r - order)! s^(r - order) with s = t - breaks[j]; for sorted t (the
+        dense check) one small matrix product per knot interval, otherwise a gathered sum.
+        """
         breaks, C = self._taylor
         t = np.clip(np.asarray(t, dtype=float), breaks[0], breaks[-1])
-        j = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(breaks) - 2)
-        s = (t - breaks[j])[:, None]
-        out = np.zeros((len(t), 3))
-        for r in range(self.degree, order - 1, -1):
-            out = out * s + C[j, r] * (math.factorial(r) / math.factorial(r - order))
+        n_int = len(breaks) - 1
+        j = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, n_int - 1)
+        k = self.degree - order + 1
+        if k <= 0:
+            return np.zeros((len(t), 3))
+        s = t - breaks[j]
+        scale = np.array([math.factorial(r) / math.factorial(r - order) for r in range(order, self.degree + 1)])
+        coef = C[:, order:, :] * scale[None, :, None]  # (n_int, k, 3)
+        V = np.empty((len(t), k))
+        V[:, 0] = 1.0
+        for i in range(1, k):
+            V[:, i] = V[:, i - 1] * s
+        if len(j) > 1 and not np.all(j[1:] >= j[:-1]):
+            return np.einsum("nk,nka->na", V, coef[j])
+        out = np.empty((len(t), 3))
+        edges = np.searchsorted(j, np.arange(n_int + 1))
+        for q in range(n_int):
+            a, b = edges[q], edges[q + 1]
+            if b > a:
+                out[a:b] = V[a:b] @ coef[q]
         return out
 
     def evaluate_basis(self, t: Array, order: int = 0) -> Array:

@@ -104,3 +104,16 @@ def test_dense_check_flags_a_bad_curve(paper_result, paper_mission):
     assert any("waypoint" in v for v in check.violations)
     assert check.max_eps_deg > 5.0
     assert math.isfinite(check.max_thrust_m_s2)
+
+
+def test_vectorized_evaluation_agrees_with_the_basis_for_sorted_and_shuffled_times(paper_result):
+    """Plan.evaluate (per-interval products for sorted t, a gathered sum otherwise) equals eqs. (19), (24)."""
+    plan = paper_result.plan
+    rng = np.random.default_rng(3)
+    t = np.sort(np.concatenate([rng.uniform(-1.0, 16.0, 3000), np.unique(plan.knots)]))
+    shuffled = rng.permutation(t)
+    for order in range(4):
+        want = plan.evaluate_basis(t, order)
+        np.testing.assert_allclose(plan.evaluate(t, order), want, atol=1e-9)
+        np.testing.assert_allclose(plan.evaluate(shuffled, order), plan.evaluate_basis(shuffled, order), atol=1e-9)
+    assert np.abs(plan.evaluate(t, 2)).max() > 0.1  # not a zero curve
