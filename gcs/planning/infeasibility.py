@@ -15,8 +15,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from gcs.errors import InfeasiblePlanError
 from gcs.planning.bspline import Array
-from gcs.planning.conic import Certificate, ConicLengthProblem
+from gcs.planning.conic import Certificate, ConicLengthProblem, ConicSolution
 from gcs.planning.matrices import Limits
 
 NAMES = {
@@ -27,6 +28,15 @@ NAMES = {
 EPS_D_MAX_DEG = 80.0  # the largest eps_d the bisection tries
 DG_MAX_OVER_G = 0.95  # the largest delta_g / g it tries (g - delta_g must stay > 0)
 WHERE_SHARE = 1e-3  # a refined point takes part in the proof if its weight is above this share of the largest
+
+
+class CertifiedInfeasibleError(InfeasiblePlanError):
+    """The certified program is infeasible, proven by a checked certificate (exit code 2, one line)."""
+
+    def __init__(self, message: str, verdict: Verdict, solution: ConicSolution) -> None:
+        super().__init__(message)
+        self.verdict = verdict
+        self.solution = solution
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import numpy as np
 from gcs.errors import InfeasiblePlanError, MissionError
 from gcs.mission.model import Mission
 from gcs.planning.conic import ConicLengthProblem
-from gcs.planning.infeasibility import segment_of, verdict, verdict_text
+from gcs.planning.infeasibility import CertifiedInfeasibleError, segment_of, verdict, verdict_text
 from gcs.planning.matrices import Limits, Structure, build_matrices, tilt_excess_deg
 from gcs.planning.plan import Plan
 from gcs.planning.verify import DenseCheck, dense_check
@@ -146,7 +146,7 @@ class Planner:
             if sol.certificate is not None:
                 v = verdict(prob, W, lim, sol.certificate, tuple(mission.waypoint_times_s))
                 text = verdict_text(v, mission.eps_d, mission.delta_g_m_s2 / mission.g, sp.n_control_points, sp.refine)
-                raise InfeasiblePlanError(f"{mission.source}: {text}")
+                raise CertifiedInfeasibleError(f"{mission.source}: {text}", v, sol)
             raise InfeasiblePlanError(
                 f"{mission.source}: the certified program ({sp.n_control_points} control points, refine "
                 f"{sp.refine}) was not solved and no infeasibility certificate was found (clarabel: {sol.status} "
