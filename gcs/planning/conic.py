@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import clarabel
 import numpy as np
-from scipy import sparse
 
 from gcs.planning.bspline import Array
 from gcs.planning.matrices import Limits, ProgramMatrices
@@ -75,6 +74,35 @@ class ConicSolution:
         return self.certificate is not None
 
 
+@dataclass(frozen=True)
+class Csc:
+    """A matrix in compressed sparse column form, as Clarabel's Python binding reads it.
+
+    The binding reads shape, indptr, indices, data and has_canonical_format (scipy.sparse.csc_matrix has
+    them); building them with numpy keeps scipy.sparse (about 0.1-0.4 s of imports here) out of a cold
+    `gcs plan`. `dense` keeps the same matrix for our own checks of a certificate.
+    """
+
+    shape: tuple[int, int]
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+    dense: Array
+    has_canonical_format: bool = True
+
+    @property
+    def nnz(self) -> int:
+        return len(self.data)
+
+    @classmethod
+    def of(cls, M: Array) -> Csc:
+        M = np.asarray(M, dtype=float)
+        cols, rows = np.nonzero(M.T)  # column-major order, rows sorted within each column
+        counts = np.bincount(cols, minlength=M.shape[1])
+        indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        return cls(shape=M.shape, indptr=indptr, indices=rows.astype(np.int64), data=M[rows, cols], dense=M)
+
+
 def _sparse(M: Array) -> Array:
     M = np.array(M, dtype=float)
     M[np.abs(M) < DROP * max(float(np.abs(M).max()), 1e-300)] = 0.0
@@ -103,7 +131,7 @@ class ConicLengthProblem:
         self.C, self.E, self.H = _sparse(m.C), _sparse(m.E), _sparse(m.H)
         self.n_points, self.n_ctrl = self.C.shape
         self.n_eq = self.E.shape[0]
-        self._P = sparse.triu(sparse.block_diag([2.0 * self.H] * 3), format="csc")
+        self._P = Csc.of(np.triu(np.kron(np.eye(3), 2.0 * self.H)))
         self._q = np.zeros(3 * self.n_ctrl)
         n = self.n_points
         self._cones = (
@@ -111,9 +139,9 @@ class ConicLengthProblem:
             + [clarabel.SecondOrderConeT(3)] * n
             + [clarabel.SecondOrderConeT(4)] * n
         )
-        self._solvers: dict[float, tuple[clarabel.DefaultSolver, sparse.csc_matrix]] = {}
+        self._solvers: dict[float, tuple[clarabel.DefaultSolver, Csc]] = {}
 
-    def constraint_matrix(self, tan_eps: float) -> sparse.csc_matrix:
+    def constraint_matrix(self, tan_eps: float) -> Csc:
         """A of A x + s = b; the rows of s: E P, then per point k3, (t k3, k1, k2), (., k1, k2, k3)."""
         n, C = self.n_points, self.C
         Z = np.zeros_like(C)
@@ -122,7 +150,7 @@ class ConicLengthProblem:
         tilt = np.stack([np.hstack([Z, Z, -tan_eps * C]), np.hstack([-C, Z, Z]), np.hstack([Z, -C, Z])], axis=1)
         zero_row = np.zeros((n, 3 * self.n_ctrl))
         thr = np.stack([zero_row, np.hstack([-C, Z, Z]), np.hstack([Z, -C, Z]), np.hstack([Z, Z, -C])], axis=1)
-        return sparse.csc_matrix(np.vstack([eq, lin, tilt.reshape(3 * n, -1), thr.reshape(4 * n, -1)]))
+        return Csc.of(np.vstack([eq, lin, tilt.reshape(3 * n, -1), thr.reshape(4 * n, -1)]))
 
     def rhs(self, W: Array, tan_eps: float, lo: float, hi: float, g: float) -> Array:
         """b: the equality data, then the constant parts of the cone coordinates (g e_z, the limits)."""
@@ -132,7 +160,7 @@ class ConicLengthProblem:
         thr = np.stack([np.full(n, hi), zeros, zeros, np.full(n, g)], axis=1).ravel()
         return np.concatenate([np.asarray(W, dtype=float).ravel(order="F"), np.full(n, g - lo), tilt, thr])
 
-    def _solver(self, tan_eps: float, b: Array) -> tuple[clarabel.DefaultSolver, sparse.csc_matrix, bool]:
+    def _solver(self, tan_eps: float, b: Array) -> tuple[clarabel.DefaultSolver, Csc, bool]:
         if tan_eps in self._solvers:
             solver, A = self._solvers[tan_eps]
             solver.update(b=b)
@@ -185,7 +213,7 @@ class ConicLengthProblem:
             certificate=cert,
         )
 
-    def _certificate(self, y: Array, A: sparse.csc_matrix, b: Array) -> Certificate | None:
+    def _certificate(self, y: Array, A: Csc, b: Array) -> Certificate | None:
         """Check Clarabel's certificate ourselves (these cones are self-dual); None if it does not hold."""
         n, m = self.n_points, 3 * self.n_eq
         y_lin = y[m : m + n]
@@ -201,7 +229,7 @@ class ConicLengthProblem:
             and bool(np.all(y_tilt[:, 0] + slack >= np.hypot(y_tilt[:, 1], y_tilt[:, 2])))
             and bool(np.all(y_thr[:, 0] + slack >= np.linalg.norm(y_thr[:, 1:], axis=1)))
         )
-        r = float(np.linalg.norm(A.T @ y))
+        r = float(np.linalg.norm(A.dense.T @ y))
         radius = abs(bty) / r if r > 0.0 else math.inf
         need = max(RADIUS_MIN_M, RADIUS_FACTOR * float(np.abs(b[:m]).max(initial=0.0)))
         if not in_cone or radius < need:

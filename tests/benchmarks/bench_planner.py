@@ -1,11 +1,14 @@
 """Planning-time figures for missions/paper.yaml (run by hand: python tests/benchmarks/bench_planner.py).
 
-Prints: the median of 20 plans in a warm process (program built once), one cold CLI run, and the
-certified/sampled cost ratio with the sampled mode's worst violation between samples.
+Old (CasADi/IPOPT, the certified program as a nonlinear program) and new (Clarabel, the same program as a
+cone program) side by side in one process: first plan (program build + solve + check), warm plan_mission
+(solve + dense check + bound design) and solve alone, medians of 20; then cold processes (imports included):
+the real `gcs plan` CLI and the same plan through the old path; the certified/sampled cost ratio.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import subprocess
 import sys
@@ -16,34 +19,70 @@ from gcs.mission import load_mission
 from gcs.planning import Planner, plan_mission
 
 PAPER_SECONDS_YALMIP = 7.81  # the paper, section 5.1
+N = 20
+OLD_COLD = (
+    "from gcs.mission import load_mission; from gcs.planning import Planner, plan_mission; "
+    "plan_mission(load_mission('missions/paper.yaml'), Planner(certified_solver='ipopt'))"
+)
 
 
-def main() -> None:
+def warm(solver: str) -> dict[str, float]:
     mission = load_mission("missions/paper.yaml")
-    planner = Planner()
+    planner = Planner(certified_solver=solver)
+    t = time.perf_counter()
     first = plan_mission(mission, planner)
+    first_s = time.perf_counter() - t
     times, solves = [], []
-    for _ in range(20):
+    for _ in range(N):
         t = time.perf_counter()
         r = plan_mission(mission, planner)
         times.append(time.perf_counter() - t)
         solves.append(r.report.solve_time_s)
-    med = statistics.median(times)
-    print(f"first plan (build + solve + check): {first.report.plan_time_s * 1e3:.1f} ms "
-          f"(build {first.report.build_time_s * 1e3:.1f} ms)")
-    print(f"warm plan_mission, median of 20: {med * 1e3:.2f} ms "
-          f"(IPOPT solve median {statistics.median(solves) * 1e3:.2f} ms); "
-          f"ratio to the paper's {PAPER_SECONDS_YALMIP} s: {PAPER_SECONDS_YALMIP / med:.0f}x faster")
-    t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "gcs.cli", "plan", "missions/paper.yaml"], check=True, capture_output=True)
-    print(f"cold CLI run `gcs plan missions/paper.yaml`: {time.perf_counter() - t:.3f} s (imports included)")
-    sampled = plan_mission(replace(mission, spline=replace(mission.spline, constraint_mode="sampled")), planner)
-    print(f"cost certified {first.report.cost:.6f} / sampled {sampled.report.cost:.6f} = "
-          f"{first.report.cost / sampled.report.cost:.5f} (20 control points, degree 5)")
+    return {
+        "first_ms": first_s * 1e3,
+        "build_ms": first.report.build_time_s * 1e3,
+        "warm_ms": statistics.median(times) * 1e3,
+        "solve_ms": statistics.median(solves) * 1e3,
+        "cost": r.report.cost,
+        "max_eps_deg": r.report.dense.max_eps_deg,
+    }
+
+
+def cold(args: list[str], runs: int = 3) -> float:
+    out = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        subprocess.run([sys.executable, *args], check=True, capture_output=True)
+        out.append(time.perf_counter() - t)
+    return statistics.median(out)
+
+
+def main() -> None:
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared with other sessions)")
+    old, new = warm("ipopt"), warm("clarabel")
+    print(f"{'paper mission':38s} {'old (IPOPT)':>12s} {'new (Clarabel)':>15s} {'old/new':>8s}")
+    for key, label in (
+        ("first_ms", "first plan in the process [ms]"),
+        ("build_ms", "  of which program build [ms]"),
+        ("warm_ms", f"warm plan_mission, median of {N} [ms]"),
+        ("solve_ms", f"solve alone, median of {N} [ms]"),
+    ):
+        print(f"{label:38s} {old[key]:12.2f} {new[key]:15.2f} {old[key] / new[key]:8.1f}")
+    print(f"cost (32): old {old['cost']:.12f}, new {new['cost']:.12f}, relative difference "
+          f"{abs(old['cost'] - new['cost']) / new['cost']:.1e}; max eps {old['max_eps_deg']:.4f} / "
+          f"{new['max_eps_deg']:.4f} deg")
+    ratio = PAPER_SECONDS_YALMIP / new["warm_ms"] * 1e3
+    print(f"warm plan_mission vs the paper's {PAPER_SECONDS_YALMIP} s: {ratio:.0f}x")
+    print(f"cold process, median of 3: `gcs plan missions/paper.yaml` (new) "
+          f"{cold(['-m', 'gcs.cli', 'plan', 'missions/paper.yaml']):.3f} s; "
+          f"the same plan through the old path {cold(['-c', OLD_COLD]):.3f} s")
+    mission = load_mission("missions/paper.yaml")
+    sampled = plan_mission(replace(mission, spline=replace(mission.spline, constraint_mode="sampled")))
+    print(f"cost certified {new['cost']:.6f} / sampled {sampled.report.cost:.6f} = "
+          f"{new['cost'] / sampled.report.cost:.5f} (20 control points, degree 5)")
     print(f"sampled mode ({mission.spline.n_samples} samples): max eps between samples "
-          f"{sampled.report.dense.max_eps_deg:.4f} deg vs eps_d {5:g} deg "
-          f"(violation {sampled.report.dense.max_eps_deg - 5:.4f} deg); "
-          f"certified max eps {first.report.dense.max_eps_deg:.4f} deg")
+          f"{sampled.report.dense.max_eps_deg:.4f} deg vs eps_d 5 deg; certified max eps {new['max_eps_deg']:.4f} deg")
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

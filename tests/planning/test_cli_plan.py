@@ -70,3 +70,19 @@ def test_sampled_mode_that_violates_between_samples_exits_2():
     proc = run_gcs("plan", str(PAPER), "--mode", "sampled")
     assert proc.returncode == 2
     assert "VIOLATION: tilt bound" in proc.stdout
+
+
+def test_an_end_time_that_rounds_above_tf_plans(tmp_path):
+    """The issue's reproduction: times_s [0, 5, 10, 15.3] exited 2 with 'Singular matrix' (a refined Greville
+    point 1 ulp above t_f). Now it plans, verifies, and the report names the solver and its duality gap."""
+    mission = tmp_path / "late.yaml"
+    mission.write_text(PAPER.read_text().replace("times_s: [0, 5, 10, 15]", "times_s: [0, 5, 10, 15.3]"))
+    out = tmp_path / "plan.json"
+    proc = run_gcs("plan", str(mission), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "clarabel Solved" in proc.stdout
+    report = json.loads(out.read_text())["report"]
+    assert report["solver"] == "clarabel"
+    assert report["solver_status"] == "Solved"
+    assert 0.0 <= abs(report["duality_gap"]) <= 1e-8
+    assert json.loads(out.read_text())["knots"][-1] == 15.3
