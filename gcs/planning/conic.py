@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import clarabel
 import numpy as np
@@ -31,6 +31,8 @@ from gcs.planning.matrices import Limits, ProgramMatrices
 # The cones are tightened by this fraction (1e-9 of g: 1e-8 m/s^2, 6e-8 deg), so that a point the solver
 # calls feasible to its tolerance (TOL, relative) is inside the mission's set, not just near it.
 BACKOFF = 1e-9
+RETRY_FACTOR = 100.0  # an AlmostSolved point outside the set: solve again with the backoff this much larger
+MAX_BACKOFF = 1e-5  # ... up to this (1e-4 m/s^2, 6e-4 deg)
 TOL = 1e-10  # Clarabel's feasibility and gap tolerances (its defaults: 1e-8)
 RADIUS_MIN_M = 1e4  # a certificate must rule out every spline with control points within this radius
 RADIUS_FACTOR = 1e3  # ... and within this many times the mission's largest |coordinate|
@@ -68,6 +70,7 @@ class ConicSolution:
     solve_time_s: float  # the solve call alone
     setup_time_s: float  # data and solver object (0 when a cached solver only got new data)
     certificate: Certificate | None  # a checked certificate when status says infeasible
+    backoff: float = BACKOFF  # how much the cones were tightened for this solution (fraction)
 
     @property
     def infeasible(self) -> bool:
@@ -176,12 +179,42 @@ class ConicLengthProblem:
         return solver, A, True
 
     def solve(self, W: Array, lim: Limits) -> ConicSolution:
-        """Solve (32) certified for the equality data W (rows as E); never raises on infeasibility."""
+        """Solve (32) certified for the equality data W (rows as E); never raises on infeasibility.
+
+        If the solution leaves the mission's set at a refined control point (an AlmostSolved end, met only
+        to Clarabel's reduced tolerances), it is solved again with the cones tightened RETRY_FACTOR times
+        more, up to MAX_BACKOFF: a point of the tighter set is in the mission's set; the cost is within
+        about the backoff of the optimum.
+        """
+        backoff, solve_s, iterations = BACKOFF, 0.0, 0
+        while True:
+            sol = self._solve_once(W, lim, backoff)
+            solve_s += sol.solve_time_s
+            iterations += sol.iterations
+            P = sol.control_points
+            if P is None or self.outside(P, lim) <= 0.0 or backoff * RETRY_FACTOR > MAX_BACKOFF:
+                return replace(sol, solve_time_s=solve_s, iterations=iterations)
+            backoff *= RETRY_FACTOR
+
+    def outside(self, P: Array, lim: Limits) -> float:
+        """How far the refined acceleration control points of P leave the set (m/s^2; <= 0: inside)."""
+        Q = self.matrices.C @ P
+        Q[:, 2] += lim.g
+        kxy = np.hypot(Q[:, 0], Q[:, 1])
+        return float(
+            max(
+                np.max(kxy - math.tan(lim.eps_d) * Q[:, 2]),
+                np.max(np.linalg.norm(Q, axis=1) - (lim.g + lim.delta_g)),
+                np.max((lim.g - lim.delta_g) - Q[:, 2]),
+            )
+        )
+
+    def _solve_once(self, W: Array, lim: Limits, backoff: float) -> ConicSolution:
         clock = self._clock
         t0 = clock()
-        tan_in = math.tan(lim.eps_d) * (1.0 - BACKOFF)
-        lo = lim.g - lim.delta_g + BACKOFF * lim.g
-        hi = lim.g + lim.delta_g - BACKOFF * lim.g
+        tan_in = math.tan(lim.eps_d) * (1.0 - backoff)
+        lo = lim.g - lim.delta_g + backoff * lim.g
+        hi = lim.g + lim.delta_g - backoff * lim.g
         b = self.rhs(W, tan_in, lo, hi, lim.g)
         solver, A, _ = self._solver(tan_in, b)
         t1 = clock()
@@ -189,7 +222,7 @@ class ConicLengthProblem:
         t2 = clock()
         info = solver.get_info()
         status = str(sol.status).split(".")[-1]
-        # AlmostSolved (the reduced tolerances met) gives control points too: the dense check decides.
+        # AlmostSolved (the reduced tolerances met) gives control points too: solve() and the dense check decide.
         solved = status in ("Solved", "AlmostSolved")
         cert = self._certificate(np.asarray(sol.z), A, b) if "Infeasible" in status else None
         P = None
@@ -197,7 +230,7 @@ class ConicLengthProblem:
         if solved:
             P = np.asarray(sol.x).reshape(self.n_ctrl, 3, order="F")
             # Meet (25), (26), (28) to rounding: the smallest correction onto E P = W (about 1e-12 here,
-            # far inside the cones' BACKOFF).
+            # far inside the cones' backoff).
             P = P - self.matrices.E_pinv @ (self.matrices.E @ P - W)
             cost = float(np.sum(P * (self.matrices.H @ P)))
         return ConicSolution(
@@ -211,6 +244,7 @@ class ConicLengthProblem:
             solve_time_s=t2 - t1,
             setup_time_s=t1 - t0,
             certificate=cert,
+            backoff=backoff,
         )
 
     def _certificate(self, y: Array, A: Csc, b: Array) -> Certificate | None:

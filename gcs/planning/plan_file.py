@@ -38,6 +38,7 @@ def plan_to_dict(result: PlanResult) -> dict[str, Any]:
             "solver_status": r.solver_status,
             "duality_gap": r.duality_gap,
             "duality_gap_rel": r.duality_gap_rel,
+            "cone_backoff": r.cone_backoff,
             "iterations": r.iterations,
             "solve_time_s": r.solve_time_s,
             "build_time_s": r.build_time_s,

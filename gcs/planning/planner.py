@@ -55,6 +55,7 @@ class PlanReport:
     solver: str = "ipopt"  # "clarabel" (certified, interior-point conic) | "ipopt"
     duality_gap: float | None = None  # primal minus dual objective at the end (None: the solver has none)
     duality_gap_rel: float | None = None
+    cone_backoff: float | None = None  # certified/clarabel: the fraction by which the cones were tightened
 
 
 def structure_of(mission: Mission) -> Structure:
@@ -160,6 +161,7 @@ class Planner:
             "solver": "clarabel",
             "duality_gap": sol.gap_abs,
             "duality_gap_rel": sol.gap_rel,
+            "cone_backoff": sol.backoff,
         }
 
     def _solve_ipopt(self, prob: LengthProblem, mission: Mission) -> tuple[np.ndarray, dict]:
