@@ -40,7 +40,7 @@ def main() -> None:
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared with other sessions)")
     base, rng = base_mission(), np.random.default_rng(args.seed)
     counts: collections.Counter[str] = collections.Counter()
-    solve_s, plan_s, families = [], [], collections.Counter()
+    solve_s, plan_s, families, statuses = [], [], collections.Counter(), collections.Counter()
     verified, proven, examples = [], [], {}
     t_all = time.perf_counter()
     for i in range(args.n):
@@ -50,6 +50,7 @@ def main() -> None:
             result = plan_mission(mission, Planner())
             kind = "verified" if result.ok else "rejected without proof (dense check)"
             solve_s.append(result.report.solve_time_s)
+            statuses[f"{result.report.solver_status}, backoff {result.report.cone_backoff:g}"] += 1
             if result.ok:
                 verified.append((mission, result.report.cost))
         except CertifiedInfeasibleError as exc:
@@ -71,6 +72,7 @@ def main() -> None:
                  "crashed"):
         print(f"  {kind:40s} {counts[kind]:5d}")
     print(f"  certificates by leading family: {dict(families)}")
+    print(f"  solved plans by final status and cone backoff: {dict(statuses)}")
     for kind, text in examples.items():
         print(f"  first {kind}: {text[:300]}")
     print(f"Clarabel solve call: p50 {percentile_ms(solve_s, 50):.2f} ms, p99 {percentile_ms(solve_s, 99):.2f} ms "

@@ -117,3 +117,19 @@ def test_vectorized_evaluation_agrees_with_the_basis_for_sorted_and_shuffled_tim
         np.testing.assert_allclose(plan.evaluate(t, order), want, atol=1e-9)
         np.testing.assert_allclose(plan.evaluate(shuffled, order), plan.evaluate_basis(shuffled, order), atol=1e-9)
     assert np.abs(plan.evaluate(t, 2)).max() > 0.1  # not a zero curve
+
+
+def test_sampled_mode_tilt_failure_is_stated_in_degrees(paper_mission):
+    """IPOPT (sampled mode) cannot meet the tilt limit: the message gives the tilt reached in degrees."""
+    far = replace(
+        paper_mission,
+        waypoints_W=((0, 0, 0), (20, 2, 1), (40, 2, 1), (50, 0, 0)),
+        spline=replace(paper_mission.spline, constraint_mode="sampled"),
+    )
+    with pytest.raises(InfeasiblePlanError) as exc:
+        plan_mission(far)
+    msg = str(exc.value)
+    assert "tilt limit" in msg
+    assert "deg over eps_d" in msg
+    reached = float(msg.split("eps reaches ")[1].split(" deg")[0])
+    assert reached > 5.0
