@@ -86,13 +86,13 @@ class Plan:
         s = t - breaks[j]
         scale = np.array([math.factorial(r) / math.factorial(r - order) for r in range(order, self.degree + 1)])
         coef = C[:, order:, :] * scale[None, :, None]  # (n_int, k, 3)
-        V = np.empty((len(t), k))
+        V = np.empty((len(t), k), order="F")
         V[:, 0] = 1.0
         for i in range(1, k):
             V[:, i] = V[:, i - 1] * s
         if len(j) > 1 and not np.all(j[1:] >= j[:-1]):
             return np.einsum("nk,nka->na", V, coef[j])
-        out = np.empty((len(t), 3))
+        out = np.empty((len(t), 3), order="F")  # columns contiguous: the verifier reduces per axis
         edges = np.searchsorted(j, np.arange(n_int + 1))
         for q in range(n_int):
             a, b = edges[q], edges[q + 1]

@@ -2,7 +2,8 @@
 
 Old (CasADi/IPOPT, the certified program as a nonlinear program) and new (Clarabel, the same program as a
 cone program) side by side in one process: first plan (program build + solve + check), warm plan_mission
-(solve + dense check + bound design) and solve alone, medians of 20; then cold processes (imports included):
+(solve + dense check + bound design; wall and process CPU time, which a loaded machine inflates less)
+and solve alone, medians of 20; then cold processes (imports included):
 the real `gcs plan` CLI and the same plan through the old path; the certified/sampled cost ratio.
 """
 
@@ -32,16 +33,18 @@ def warm(solver: str) -> dict[str, float]:
     t = time.perf_counter()
     first = plan_mission(mission, planner)
     first_s = time.perf_counter() - t
-    times, solves = [], []
+    times, cpus, solves = [], [], []
     for _ in range(N):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         r = plan_mission(mission, planner)
         times.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
         solves.append(r.report.solve_time_s)
     return {
         "first_ms": first_s * 1e3,
         "build_ms": first.report.build_time_s * 1e3,
         "warm_ms": statistics.median(times) * 1e3,
+        "warm_cpu_ms": statistics.median(cpus) * 1e3,
         "solve_ms": statistics.median(solves) * 1e3,
         "cost": r.report.cost,
         "max_eps_deg": r.report.dense.max_eps_deg,
@@ -65,6 +68,7 @@ def main() -> None:
         ("first_ms", "first plan in the process [ms]"),
         ("build_ms", "  of which program build [ms]"),
         ("warm_ms", f"warm plan_mission, median of {N} [ms]"),
+        ("warm_cpu_ms", "  the same in process CPU time [ms]"),
         ("solve_ms", f"solve alone, median of {N} [ms]"),
     ):
         print(f"{label:38s} {old[key]:12.2f} {new[key]:15.2f} {old[key] / new[key]:8.1f}")
