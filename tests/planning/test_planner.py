@@ -131,5 +131,5 @@ def test_sampled_mode_tilt_failure_is_stated_in_degrees(paper_mission):
     msg = str(exc.value)
     assert "tilt limit" in msg
     assert "deg over eps_d" in msg
-    reached = float(msg.split("eps reaches ")[1].split(" deg")[0])
+    reached = float(msg.split("eps reaches ")[1].split(" deg", maxsplit=1)[0])
     assert reached > 5.0
