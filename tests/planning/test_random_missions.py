@@ -19,7 +19,7 @@ from tests.planning.random_missions import base_mission, random_mission
 BASE = base_mission()
 
 
-@settings(max_examples=24, deadline=None, derandomize=True)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(st.integers(0, 2**32 - 1))
 def test_a_random_mission_is_verified_or_proven_infeasible(seed):
     mission = random_mission(BASE, np.random.default_rng(seed), seed)
