@@ -18,7 +18,7 @@ import numpy as np
 from gcs.errors import InfeasiblePlanError
 from gcs.planning.bspline import Array
 from gcs.planning.conic import Certificate, ConicLengthProblem, ConicSolution
-from gcs.planning.matrices import Limits
+from gcs.planning.matrices import Limits, Structure, build_matrices
 
 NAMES = {
     "tilt": "the tilt limit eps(t) <= eps_d (eq. 29)",
@@ -53,6 +53,10 @@ class Verdict:
     delta_g_needed_over_g: float | None  # smallest delta_g / g that does (None: none up to DG_MAX_OVER_G)
     bty: float
     radius_m: float
+    control_points_enough: int | None = None  # a larger spline tried that is solvable (None: not tried / none)
+
+
+MORE_CONTROL_POINTS = (1.5, 2.0)  # spline sizes tried, as multiples of the mission's
 
 
 def _solvable(prob: ConicLengthProblem, W: Array, lim: Limits) -> bool:
@@ -73,8 +77,28 @@ def segment_of(times: tuple[float, ...], t: float) -> int:
     return max(0, min(len(times) - 2, int(np.searchsorted(times, t, side="right")) - 1))
 
 
-def verdict(prob: ConicLengthProblem, W: Array, lim: Limits, cert: Certificate, times: tuple[float, ...]) -> Verdict:
-    """Read the certificate and measure the two fixes (a few dozen solves: only for a rejected mission)."""
+def enough_control_points(structure: Structure, W: Array, lim: Limits) -> int | None:
+    """The first of the larger spline sizes MORE_CONTROL_POINTS for which the certified program is solvable."""
+    for factor in MORE_CONTROL_POINTS:
+        n = math.ceil(structure.n_ctrl * factor)
+        bigger = replace(structure, n_ctrl=n)
+        if _solvable(ConicLengthProblem(build_matrices(bigger)), W, lim):
+            return n
+    return None
+
+
+def verdict(
+    prob: ConicLengthProblem,
+    W: Array,
+    lim: Limits,
+    cert: Certificate,
+    times: tuple[float, ...],
+    structure: Structure | None = None,
+) -> Verdict:
+    """Read the certificate and measure the fixes (a few dozen solves: only for a rejected mission).
+
+    With the structure given, larger splines are tried too (enough_control_points).
+    """
     totals = {f: float(w.sum()) for f, w in cert.weight.items()}
     total = sum(totals.values()) or 1.0
     shares = {f: v / total for f, v in totals.items()}
@@ -106,6 +130,7 @@ def verdict(prob: ConicLengthProblem, W: Array, lim: Limits, cert: Certificate, 
         delta_g_needed_over_g=dg_need,
         bty=cert.bty,
         radius_m=cert.radius_m,
+        control_points_enough=None if structure is None else enough_control_points(structure, W, lim),
     )
 
 
@@ -124,6 +149,8 @@ def verdict_text(v: Verdict, eps_d: float, delta_g_over_g: float, n_ctrl: int, r
         fixes.append(f"limits.delta_g_over_g >= {need:.3f} (now {delta_g_over_g:.3g})")
     elif v.shares["thrust_upper"] + v.shares["thrust_lower"] > 1e-9:
         nots.append(f"no delta_g up to {DG_MAX_OVER_G:g} g")
+    if v.control_points_enough is not None:
+        fixes.append(f"spline.control_points: {v.control_points_enough} (now {n_ctrl})")
     how = "it would take " + " or ".join(fixes) if fixes else "neither a larger eps_d nor delta_g alone would do"
     if nots and fixes:
         how += " (" + ", ".join(nots) + " would)"

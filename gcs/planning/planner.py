@@ -145,7 +145,7 @@ class Planner:
         if sol.control_points is None:
             sp = mission.spline
             if sol.certificate is not None:
-                v = verdict(prob, W, lim, sol.certificate, tuple(mission.waypoint_times_s))
+                v = verdict(prob, W, lim, sol.certificate, tuple(mission.waypoint_times_s), structure_of(mission))
                 text = verdict_text(v, mission.eps_d, mission.delta_g_m_s2 / mission.g, sp.n_control_points, sp.refine)
                 raise CertifiedInfeasibleError(f"{mission.source}: {text}", v, sol)
             raise InfeasiblePlanError(

@@ -41,6 +41,10 @@ def test_a_random_mission_is_verified_or_proven_infeasible(seed):
             assert fixed.dense.max_eps_deg <= v.eps_d_needed_deg + 0.01
             with pytest.raises(CertifiedInfeasibleError):
                 Planner().plan(replace(mission, eps_d=math.radians(v.eps_d_needed_deg - 0.02)))
+        if v.control_points_enough is not None:  # the larger spline it names plans and verifies
+            bigger = replace(mission, spline=replace(mission.spline, n_control_points=v.control_points_enough))
+            assert Planner().plan(bigger)[1].dense.ok
+            assert f"spline.control_points: {v.control_points_enough}" in msg
         return
     r = result.report
     assert result.ok, r.dense.violations
