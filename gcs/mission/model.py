@@ -81,7 +81,7 @@ class Mission:
     delta_g_m_s2: float  # m/s^2, thrust band of eq. (30): g - delta_g <= T <= g + delta_g
     thrust_limit_m_s2: float  # m/s^2, T_limit of eq. (4)
     gains: tuple[AxisGains, AxisGains, AxisGains]  # x, y, z
-    eps_c: float | None = None  # rad, angle-input limit of eq. (34); None: derived from eq. (52)
+    eps_c: float | None = None  # rad, angle-input limit of eq. (34); None: derived from eq. (52) and the design
     boundary: Boundary = field(default_factory=Boundary)
     spline: SplineSettings = field(default_factory=SplineSettings)
     rate_hz: float = 100.0  # Hz, tracker rate
