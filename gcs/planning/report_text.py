@@ -18,7 +18,9 @@ def format_report(result: PlanResult) -> str:
         f"hover {m.hover_s:g} s",
         f"spline: degree {m.spline.degree}, {m.spline.n_control_points} control points, mode {r.mode}"
         + (f" (refine {m.spline.refine})" if r.mode == "certified" else f" ({m.spline.n_samples} samples)"),
-        f"solver: {r.solver_status}, {r.iterations} iterations, solve {r.solve_time_s * 1e3:.1f} ms, "
+        f"solver: {r.solver} {r.solver_status}, {r.iterations} iterations, "
+        + ("" if r.duality_gap is None else f"duality gap {r.duality_gap:.1e} (rel {r.duality_gap_rel:.1e}), ")
+        + f"solve {r.solve_time_s * 1e3:.1f} ms, "
         f"build {r.build_time_s * 1e3:.1f} ms, plan total {r.plan_time_s * 1e3:.1f} ms",
         f"cost (32) integral |xi_dot|^2 dt = {r.cost:.6f} m^2/s",
         f"dense check at {c.n_times} times:",
@@ -33,7 +35,9 @@ def format_report(result: PlanResult) -> str:
         "  max |q_ddot|      x {:.4f}  y {:.4f}  z {:.4f} m/s^2".format(*c.max_abs_acc_m_s2),
         "bound design (section 4.2):",
         f"  eps_c = {math.degrees(d.eps_c):.4f} deg ({'derived from' if dr.eps_c_derived else 'mission; must exceed'}"
-        f" eq. 52: {dr.eps_c_min_deg:.4f} deg)",
+        f" eq. 52: {dr.eps_c_min_deg:.4f} deg"
+        + ("" if dr.eps_c_design_min_deg is None else f" and the design (47): {dr.eps_c_design_min_deg:.4f} deg")
+        + ")",
         f"  T_limit = {d.thrust_limit_m_s2:g} m/s^2 (eq. 53 needs > {dr.thrust_limit_min_m_s2:.4f})",
         f"  tilt bound (49) {dr.tilt_bound_deg:.4f} deg <= eps_c;  thrust bound (50) {dr.thrust_bound_m_s2:.4f} m/s^2"
         f" <= T_limit",

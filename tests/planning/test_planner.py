@@ -104,3 +104,32 @@ def test_dense_check_flags_a_bad_curve(paper_result, paper_mission):
     assert any("waypoint" in v for v in check.violations)
     assert check.max_eps_deg > 5.0
     assert math.isfinite(check.max_thrust_m_s2)
+
+
+def test_vectorized_evaluation_agrees_with_the_basis_for_sorted_and_shuffled_times(paper_result):
+    """Plan.evaluate (per-interval products for sorted t, a gathered sum otherwise) equals eqs. (19), (24)."""
+    plan = paper_result.plan
+    rng = np.random.default_rng(3)
+    t = np.sort(np.concatenate([rng.uniform(-1.0, 16.0, 3000), np.unique(plan.knots)]))
+    shuffled = rng.permutation(t)
+    for order in range(4):
+        want = plan.evaluate_basis(t, order)
+        np.testing.assert_allclose(plan.evaluate(t, order), want, atol=1e-9)
+        np.testing.assert_allclose(plan.evaluate(shuffled, order), plan.evaluate_basis(shuffled, order), atol=1e-9)
+    assert np.abs(plan.evaluate(t, 2)).max() > 0.1  # not a zero curve
+
+
+def test_sampled_mode_tilt_failure_is_stated_in_degrees(paper_mission):
+    """IPOPT (sampled mode) cannot meet the tilt limit: the message gives the tilt reached in degrees."""
+    far = replace(
+        paper_mission,
+        waypoints_W=((0, 0, 0), (20, 2, 1), (40, 2, 1), (50, 0, 0)),
+        spline=replace(paper_mission.spline, constraint_mode="sampled"),
+    )
+    with pytest.raises(InfeasiblePlanError) as exc:
+        plan_mission(far)
+    msg = str(exc.value)
+    assert "tilt limit" in msg
+    assert "deg over eps_d" in msg
+    reached = float(msg.split("eps reaches ")[1].split(" deg", maxsplit=1)[0])
+    assert reached > 5.0
