@@ -31,6 +31,7 @@ from gcs.planning import plan_mission
 from gcs.planning.plan_file import write_plan
 from gcs.runtime.clock import Clock, LockstepClock, WallClock
 from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
+from gcs.runtime.link_log import LinkLog
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
 from protocols.loco_room import anchors_arg
@@ -61,6 +62,7 @@ class FlyRequest:
     wait_dashboard_s: float = 0.0  # wait up to this long for a bus subscriber before connecting
     key_file: Path | None = None  # MAVLink 2 signing key; None: the mission's link.key_file (sitl: ephemeral)
     unsigned: bool = False  # sitl only: no signing (the default is an ephemeral key per flight)
+    serve_ports: tuple[int, int] = (9876, 9090)  # --dashboard serve: (gRPC, web viewer) ports on 127.0.0.1
 
 
 def flight_dir(request: FlyRequest, name: str, wall: Callable[[], float] = time.time) -> Path:
@@ -124,6 +126,20 @@ def _write_events(folder: Path, runner: FlightRunner | None) -> None:
     tmp.replace(folder / "events.jsonl")
 
 
+def check_link_support(scheme: str, url: str) -> None:
+    """A link whose optional library is missing fails here, before planning and before "flying ..."."""
+    import importlib.util
+
+    if scheme != "serial":
+        return
+    try:
+        found = importlib.util.find_spec("serial") is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise LinkError(f"link {url!r} needs pyserial, which is not installed: pip install 'flat-gcs[serial]'")
+
+
 def telemetry_config(request: FlyRequest) -> Any:
     """The Zenoh configuration the request asks for, or None with telemetry off."""
     from gcs.telemetry.config import TelemetryConfig, loopback_endpoint
@@ -154,7 +170,7 @@ def open_sinks(request: FlyRequest, folder: Path, progress: Callable[[str], None
 
     def attempt(cfg: Any) -> Any:
         return FlightSinks.open(request.vehicle_id, folder, zenoh=cfg, dashboard=request.dashboard,  # type: ignore[arg-type]
-                                rrd=request.rrd)
+                                rrd=request.rrd, serve_ports=request.serve_ports)
 
     explicit = request.zenoh_listen is not None or request.zenoh_config is not None
     try:
@@ -193,6 +209,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     url = request.link_url or mission.link.url
     spec = parse_link_url(url)
     is_sitl = spec.scheme == "sitl"
+    check_link_support(spec.scheme, url)
     if request.range_noise_std_m is not None and not is_sitl:
         raise LinkError(f"--range-noise-std sets the emulator's Loco noise; it needs the sitl link, not {url!r}")
     signing, key_for_vehicle = _signing_for(request, mission, is_sitl, tmp)
@@ -249,6 +266,9 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
 
     # Telemetry opens before the link: a bad Zenoh config or a port in use fails before anything flies.
     sinks = open_sinks(request, folder, progress)
+    link_log = LinkLog()  # links.jsonl: the link statistics, for gcs replay
+    if "rerun-web" in sinks.names:
+        progress(f"web viewer: {sinks.sinks[sinks.names.index('rerun-web')].server.web_url}")
     try:
         description = flight_description_from_result(result, request.vehicle_id)
         (folder / "flight.json").write_bytes(encode_flight(description))
@@ -267,15 +287,20 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     try:
         link = open_link(url, tlog_path=folder / "flight.tlog", sitl_options=sitl,
                          connect_timeout_s=request.connect_timeout_s, signing=signing)
+        if lockstep and link.tlog is not None:  # vehicle time in the tlog, so tools see the flight's duration
+            unix0_us = link.clock() * 1e6
+            link.tlog.use_clock(lambda: unix0_us + clock.now() * 1e6)
+
         def checkpoint(t_s: float) -> None:
             snap = Outcome(exit_code=1, reason=f"in flight (record written at flight time {t_s:.2f} s)")
             _write_json(folder / "summary.json", _summary(
                 flown, url, lockstep, sitl, False, snap, figures, runner, link, result,
                 time.monotonic() - wall_start, folder))
             _write_events(folder, runner)  # a killed ground station still leaves its events up to here
+            link_log.write(folder)
 
         with sigint_flag() as interrupted:
-            runner = FlightRunner(link, profile, tracker, clock, options, figures, sinks=sinks.sinks,
+            runner = FlightRunner(link, profile, tracker, clock, options, figures, sinks=[*sinks.sinks, link_log],
                                   progress=progress, interrupted=interrupted, checkpoint=checkpoint)
             outcome = runner.run()
     except GcsError as exc:
@@ -293,6 +318,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         summary["telemetry"] = {"sinks": sink_stats}
         _write_json(folder / "summary.json", summary)
         _write_events(folder, runner)
+        link_log.write(folder)
     g = summary["guarantees"]
     truth = summary.get("iae_truth")
     progress(f"{outcome.reason}: IAE {summary['iae']:.4f} m s (estimate)"
