@@ -1,0 +1,344 @@
+"""Planning a fleet together: separation certified for every time, every vehicle's limits certified too.
+
+1. Each vehicle alone (the single planner, gcs/planning/planner.py); a vehicle infeasible alone gets its
+   own diagnosis. Two vehicles pinned to waypoints closer than the separation at the same time: proven
+   infeasible, said at once.
+2. Every pair and hull interval (gcs/planning/separation.py) gets a plane check on the current plans;
+   the intervals closer than ACTIVATE get a separating plane in the joint program (gcs/planning/
+   fleet_program.py), its normal from a's hull centre to b's. Where the paths meet, the normal leans to
+   one side (side_hint) so the program can route one vehicle around the other.
+3. Solve the joint program (convex with the planes fixed). A solution is certified: on every
+   constrained interval by its plane, on the others by the post-hoc plane check. Then move each normal
+   to the new centres where the current plans still clear it (the cost can only go down), and re-solve
+   until the cost changes by less than CONVERGE or MAX_ROUNDS; intervals that came closer join.
+4. An infeasible joint program gives a checked certificate: the pair and interval it leans on; that pair
+   is tried once with the other side; then the diagnosis (which pair, when, what to change).
+
+The choice of sides is not convex, so "infeasible" after step 4 is a proof only for the planes tried;
+the message says so (a waypoint clash of step 1 is a proof for every plan).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gcs.errors import InfeasiblePlanError, MissionError
+from gcs.mission.fleet import Fleet
+from gcs.planning import PlanResult, plan_mission
+from gcs.planning.bspline import Array
+from gcs.planning.conic import ConicLengthProblem
+from gcs.planning.fleet_program import FleetProgram, FleetSolution, PlaneRow
+from gcs.planning.matrices import Limits
+from gcs.planning.plan import Plan
+from gcs.planning.planner import Planner, PlanReport, equality_data, limits_of
+from gcs.planning.separation import (
+    HullGrid,
+    PairDense,
+    centre_normals,
+    dense_pair,
+    euclidean_bound_m,
+    fmt_radii,
+    hull_grid,
+    hull_points,
+    plane_gaps,
+    side_hint,
+    unit_rows,
+    waypoint_clash,
+)
+from gcs.planning.verify import N_DENSE, dense_check
+
+ACTIVATE = 1.5  # scaled gap below which an interval gets a plane in the program (1 = touching)
+CONVERGE = 1e-3  # relative change of the fleet's cost that ends the re-solves
+MAX_ROUNDS = 12
+CERT_TOL = 1e-9  # a plane gap of at least 1 - CERT_TOL certifies (the program keeps 1 + SEP_TIGHT)
+Hulls = list[Array]  # per vehicle: (n_intervals, degree + 1, 3) scaled hull points
+Planes = dict[tuple[int, int, int], Array]  # (a, b, interval) -> unit normal (scaled), a < b
+Sides = dict[tuple[int, int], Array]  # (a, b) -> the side hint of the pair
+FAMILY = {
+    "tilt": "the tilt limit (eq. 29)",
+    "thrust_upper": "the thrust ceiling (eq. 30)",
+    "thrust_lower": "the thrust floor (eq. 30)",
+}
+
+
+class FleetInfeasibleError(InfeasiblePlanError):
+    """No certified fleet plan: which pair, when (exit code 2, one line)."""
+
+    def __init__(self, message: str, pair: tuple[str, str], t_from_s: float, t_to_s: float, proven: bool) -> None:
+        super().__init__(message)
+        self.pair, self.t_from_s, self.t_to_s, self.proven = pair, t_from_s, t_to_s, proven
+
+
+@dataclass(frozen=True)
+class PairSeparation:
+    """One pair: the certified lower bounds (from the planes) and the closest approach measured densely."""
+
+    a: str
+    b: str
+    certified_min_scaled: float  # min over t of ||(p_b - p_a) / r|| is at least this (>= 1: separated)
+    certified_min_distance_m: float  # min over t of |p_b - p_a| is at least this
+    t_from_s: float  # the hull interval where the scaled bound is smallest
+    t_to_s: float
+    planes: int  # intervals with a plane in the program (the others are certified by the post-hoc check)
+    dense: PairDense
+
+
+@dataclass(frozen=True)
+class FleetReport:
+    certified: bool
+    rounds: int  # joint solves (0: the independent plans were already separated)
+    side_flips: int
+    n_planes: int
+    n_intervals: int  # hull intervals per pair
+    separation_m: tuple[float, float, float]
+    cost: float  # sum of the vehicles' (32)
+    independent_cost: float  # the same, of the vehicles planned alone (a lower bound)
+    solve_time_s: float  # joint solves
+    plan_time_s: float  # the whole plan_fleet call
+    pairs: tuple[PairSeparation, ...]  # closest first
+    dense_n_times: int
+    violations: tuple[str, ...]  # from the dense verifier (separation and every vehicle's limits)
+
+    @property
+    def ok(self) -> bool:
+        return self.certified and not self.violations
+
+
+@dataclass(frozen=True)
+class FleetPlanResult:
+    fleet: Fleet
+    results: tuple[PlanResult, ...]  # per vehicle, in fleet order
+    report: FleetReport
+
+    @property
+    def ok(self) -> bool:
+        return self.report.ok and all(r.ok for r in self.results)
+
+
+def _clashes(fleet: Fleet) -> None:
+    r = np.asarray(fleet.settings.separation_m)
+    vs = fleet.vehicles
+    for i in range(len(vs)):
+        for j in range(i + 1, len(vs)):
+            a, b = vs[i].mission, vs[j].mission
+            c = waypoint_clash(a.waypoint_times_s, a.waypoints_W, b.waypoint_times_s, b.waypoints_W, r)
+            if c is not None:
+                t, dist, s = c
+                raise FleetInfeasibleError(
+                    f"{fleet.source}: fleet is infeasible: vehicles {vs[i].id} and {vs[j].id} must both be at "
+                    f"waypoints at t = {t:g} s, {dist:.3f} m apart ({s:.2f} of the separation "
+                    f"{fmt_radii(r)}, eqs. 28, 25-26: proven for any plan); move one of the two waypoints or "
+                    "change its time, or reduce fleet.separation_m",
+                    (vs[i].id, vs[j].id), t, t, True,
+                )
+
+
+class FleetPlanner:
+    """plan(fleet) -> FleetPlanResult; raises FleetInfeasibleError / InfeasiblePlanError / MissionError."""
+
+    def __init__(self, clock: Callable[[], float] = time.perf_counter, planner: Planner | None = None) -> None:
+        self._clock = clock
+        self.planner = planner or Planner(clock=clock)
+
+    def plan(self, fleet: Fleet, max_rounds: int = MAX_ROUNDS) -> FleetPlanResult:
+        t_start = self._clock()
+        _clashes(fleet)
+        singles = [plan_mission(v.mission, self.planner) for v in fleet.vehicles]
+        r = np.asarray(fleet.settings.separation_m, dtype=float)
+        V = len(singles)
+        if V == 1:
+            return self._result(fleet, singles, [s.plan.control_points for s in singles], {}, 0, 0, 0.0,
+                                t_start, None)
+        m0 = fleet.vehicles[0].mission
+        if m0.spline.constraint_mode != "certified":
+            raise MissionError(f"{fleet.source}: spline.constraint_mode = {m0.spline.constraint_mode}: a fleet is "
+                               "planned in the certified mode only (separation for every time); use certified")
+        probs = [self.planner.problem(v.mission)[0] for v in fleet.vehicles]
+        assert all(isinstance(p, ConicLengthProblem) for p in probs)
+        grid = hull_grid(probs[0].knots, m0.spline.degree, fleet.settings.separation_refine)
+        prog = FleetProgram(probs, grid, r, clock=self._clock)  # type: ignore[arg-type]
+        Ws = [equality_data(v.mission) for v in fleet.vehicles]
+        lim = limits_of(m0)
+        P = [s.plan.control_points for s in singles]
+        planes: dict[tuple[int, int, int], np.ndarray] = {}
+        sides: dict[tuple[int, int], np.ndarray] = {}
+        flipped: set[tuple[int, int]] = set()
+        rounds, solve_s = 0, 0.0
+        costs: list[float] = []  # the fleet's cost after each joint solve
+        pairs = [(a, b) for a in range(V) for b in range(a + 1, V)]
+        satisfied = False  # P meets every plane of the program (true after a solve)
+        while True:
+            H = [hull_points(grid, Pv, r) for Pv in P]
+            unsure = self._activate(H, pairs, planes, sides)
+            if not planes:
+                break  # the independent plans are separated everywhere
+            if satisfied and not unsure and len(costs) >= 2 and costs[-2] - costs[-1] <= CONVERGE * costs[-2]:
+                break
+            if rounds >= max_rounds:
+                if unsure or not satisfied:
+                    raise InfeasiblePlanError(
+                        f"{fleet.source}: the fleet plan was not certified after {rounds} joint solves (intervals "
+                        "keep coming closer than the separation); give the vehicles more time or space")
+                break
+            if satisfied:
+                self._move_normals(H, planes)
+            sol = self._solve(prog, Ws, lim, planes)
+            solve_s += sol.solve_time_s
+            rounds += 1
+            if not sol.solved:
+                pair = self._blame(sol, planes)
+                if pair in flipped or sol.plane_weight is None:
+                    raise self._diagnosis(fleet, sol, planes, grid, len(flipped))
+                flipped.add(pair)
+                sides[pair] = -sides.get(pair, side_hint(H[pair[0]], H[pair[1]]))
+                for key in [k for k in planes if k[:2] == pair]:
+                    del planes[key]
+                self._activate(H, [pair], planes, sides, force=True)
+                satisfied = False
+                continue
+            P = list(sol.control_points)
+            satisfied = True
+            costs.append(float(sum(sol.costs)))
+        return self._result(fleet, singles, P, planes, rounds, len(flipped), solve_s, t_start, grid)
+
+    @staticmethod
+    def _activate(H: Hulls, pairs: list[tuple[int, int]], planes: Planes, sides: Sides, force: bool = False) -> bool:
+        """Add planes where the plans come closer than ACTIVATE; True if one of them is closer than 1."""
+        unsure = False
+        for a, b in pairs:
+            n_c = centre_normals(H[a], H[b])
+            gaps = plane_gaps(n_c, H[a], H[b])
+            new = [k for k in range(len(gaps)) if (a, b, k) not in planes and (force or gaps[k] < ACTIVATE)]
+            if not new:
+                continue
+            if force or np.min(gaps[new]) < 1.0:
+                u = sides.setdefault((a, b), side_hint(H[a], H[b]))
+                D = H[b].mean(axis=1) - H[a].mean(axis=1)
+                n_c = unit_rows(D + u[None, :])
+            unsure |= bool(np.min(gaps[new]) < 1.0)
+            for k in new:
+                planes[(a, b, k)] = n_c[k]
+        return unsure
+
+    @staticmethod
+    def _move_normals(H: Hulls, planes: Planes) -> None:
+        """Each plane's normal to the new centre line, where the current plans clear it by the margin."""
+        for a, b, k in planes:
+            n_new = centre_normals(H[a][k : k + 1], H[b][k : k + 1])
+            if plane_gaps(n_new, H[a][k : k + 1], H[b][k : k + 1])[0] >= 1.0 + 2e-6:
+                planes[(a, b, k)] = n_new[0]
+
+    @staticmethod
+    def _solve(prog: FleetProgram, Ws: list[Array], lim: Limits, planes: Planes) -> FleetSolution:
+        rows = [PlaneRow(a, b, k, tuple(float(v) for v in n)) for (a, b, k), n in planes.items()]
+        return prog.solve(Ws, lim, rows)
+
+    @staticmethod
+    def _blame(sol: FleetSolution, planes: Planes) -> tuple[int, int]:
+        keys = list(planes)
+        if sol.plane_weight is None or not keys:
+            return (0, 1)
+        per_pair: dict[tuple[int, int], float] = {}
+        for key, w in zip(keys, sol.plane_weight, strict=True):
+            per_pair[key[:2]] = per_pair.get(key[:2], 0.0) + float(w)
+        return max(per_pair, key=lambda p: per_pair[p])
+
+    def _diagnosis(self, fleet: Fleet, sol: FleetSolution, planes: Planes, grid: HullGrid,
+                   flips: int) -> InfeasiblePlanError:
+        if sol.plane_weight is None:
+            return InfeasiblePlanError(
+                f"{fleet.source}: the fleet program was not solved and no infeasibility certificate was found "
+                f"(clarabel: {sol.status} after {sol.iterations} iterations); give the vehicles more time or space")
+        ids = fleet.ids
+        keys = list(planes)
+        pair = self._blame(sol, planes)
+        w_pair = np.array([float(w) if k[:2] == pair else 0.0 for k, w in zip(keys, sol.plane_weight, strict=True)])
+        top = float(w_pair.max())
+        ks = [keys[i][2] for i in np.nonzero(w_pair > 0.1 * top)[0]]
+        t_from, t_to = float(grid.t_from_s[min(ks)]), float(grid.t_to_s[max(ks)])
+        fam = sol.family_weight or {}
+        total = float(sol.plane_weight.sum()) + sum(fam.values())
+        (v, f), wf = max(fam.items(), key=lambda kv: kv[1]) if fam else ((0, "tilt"), 0.0)
+        with_what = (f"together with {FAMILY[f]} of {ids[v]} ({wf / total:.0%} of the proof)" if wf > 1e-6 * total
+                     else "with their waypoints and boundary conditions alone")
+        a, b = ids[pair[0]], ids[pair[1]]
+        r = fleet.settings.separation_m
+        return FleetInfeasibleError(
+            f"{fleet.source}: fleet is infeasible: vehicles {a} and {b} cannot keep the separation {fmt_radii(r)} "
+            f"at t = {t_from:.2f}-{t_to:.2f} s {with_what}: clarabel's infeasibility certificate, checked, for the "
+            f"separating planes tried ({flips + 1} choice(s) of sides; the choice of sides is not convex, so this "
+            f"proves it for these planes only); give {a} or {b} more time around t = {0.5 * (t_from + t_to):.1f} s, "
+            "move a waypoint of one of them away from the other's path, or reduce fleet.separation_m",
+            (a, b), t_from, t_to, False,
+        )
+
+    def _result(self, fleet: Fleet, singles: list[PlanResult], P: list[Array], planes: Planes, rounds: int,
+                flips: int, solve_s: float, t_start: float, grid: HullGrid | None) -> FleetPlanResult:
+        r = np.asarray(fleet.settings.separation_m, dtype=float)
+        results = []
+        for s, Pv in zip(singles, P, strict=True):
+            if Pv is s.plan.control_points:
+                results.append(s)
+                continue
+            plan = Plan(degree=s.plan.degree, knots=s.plan.knots, control_points=np.asarray(Pv),
+                        waypoint_times_s=s.plan.waypoint_times_s)
+            cost = float(np.sum(Pv * (self.planner.problem(s.mission)[0].H @ Pv)))
+            rep = replace(s.report, cost=cost, dense=dense_check(plan, s.mission), solver_status="fleet",
+                          solve_time_s=solve_s)
+            results.append(plan_mission_with(s, plan, rep))
+        t = np.linspace(results[0].plan.t0_s, results[0].plan.tf_s, N_DENSE)
+        pos = [res.plan.evaluate(t) for res in results]
+        ids = fleet.ids
+        pairs, violations = [], []
+        n_int = grid.n_intervals if grid is not None else 0
+        certified = True
+        if grid is not None:
+            H = [hull_points(grid, Pv, r) for Pv in P]
+        for a in range(len(results)):
+            for b in range(a + 1, len(results)):
+                n = centre_normals(H[a], H[b])
+                for k in range(n_int):
+                    if (a, b, k) in planes:
+                        n[k] = planes[(a, b, k)]
+                gaps = plane_gaps(n, H[a], H[b])
+                lower = euclidean_bound_m(gaps, n, r)
+                k = int(np.argmin(gaps))
+                certified &= bool(gaps[k] >= 1.0 - CERT_TOL)
+                dp = dense_pair(pos[a], pos[b], t, r)
+                if dp.min_scaled < 1.0 - 1e-9:
+                    violations.append(f"vehicles {ids[a]} and {ids[b]} come to {dp.min_scaled:.4f} of the separation "
+                                      f"{fmt_radii(r)} at t = {dp.t_min_scaled_s:.3f} s")
+                pairs.append(PairSeparation(
+                    a=ids[a], b=ids[b], certified_min_scaled=float(gaps[k]), certified_min_distance_m=float(
+                        lower.min()), t_from_s=float(grid.t_from_s[k]), t_to_s=float(grid.t_to_s[k]),
+                    planes=sum(1 for key in planes if key[:2] == (a, b)), dense=dp))
+        for vid, res in zip(ids, results, strict=True):
+            violations.extend(f"{vid}: {v}" for v in res.report.dense.violations)
+        pairs.sort(key=lambda p: p.certified_min_scaled)
+        report = FleetReport(
+            certified=certified, rounds=rounds, side_flips=flips, n_planes=len(planes), n_intervals=n_int,
+            separation_m=tuple(float(v) for v in r), cost=float(sum(x.report.cost for x in results)),
+            independent_cost=float(sum(s.report.cost for s in singles)), solve_time_s=solve_s,
+            plan_time_s=self._clock() - t_start, pairs=tuple(pairs), dense_n_times=N_DENSE,
+            violations=tuple(violations))
+        return FleetPlanResult(fleet=fleet, results=tuple(results), report=report)
+
+
+def plan_mission_with(single: PlanResult, plan: Plan, report: PlanReport) -> PlanResult:
+    """The vehicle's PlanResult for the fleet's plan, with the bound design (51) of that plan."""
+    from gcs.control.design import design_bounds
+
+    m, g = single.mission, single.mission.gains
+    design, design_report = design_bounds(
+        max_abs_acc=report.dense.max_abs_acc_m_s2, eps_d=m.eps_d, delta_g=m.delta_g_m_s2,
+        thrust_limit=m.thrust_limit_m_s2, g=m.g, k1=(g[0].k1, g[1].k1, g[2].k1), k2=(g[0].k2, g[1].k2, g[2].k2),
+        eps_c=m.eps_c)
+    return PlanResult(mission=m, plan=plan, report=report, design=design, design_report=design_report)
+
+
+def plan_fleet(fleet: Fleet, planner: FleetPlanner | None = None) -> FleetPlanResult:
+    return (planner or FleetPlanner()).plan(fleet)
