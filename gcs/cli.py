@@ -36,10 +36,15 @@ def gcs_version() -> str:
 def cmd_plan(args: argparse.Namespace) -> int:
     """`gcs plan MISSION [--out plan.json]`: plan, verify, design; exit 0 only if verified."""
     from gcs.mission import load_mission
+    from gcs.mission.fleet import is_fleet_file
     from gcs.planning import plan_mission
     from gcs.planning.plan_file import write_plan
     from gcs.planning.report_text import format_report
 
+    if is_fleet_file(args.mission):  # a fleet mission (docs/mission-file.md, "Fleet missions")
+        from gcs.planning.fleet_cli import cmd_plan_fleet
+
+        return cmd_plan_fleet(args)
     if args.out is not None:
         check_out_file(args.out, "--out")
     mission = load_mission(args.mission)

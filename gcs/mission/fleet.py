@@ -237,3 +237,11 @@ def load_fleet(path: str | Path) -> Fleet:
         raise MissionError(f"{source}: (file) = {source!r}: cannot be read as UTF-8 text ({exc}); "
                            "check the path and save it as UTF-8") from None
     return parse_fleet(text, source)
+
+
+def is_fleet_file(path: str | Path) -> bool:
+    """Whether the file at path is a fleet mission (False if it cannot be read: the single loader says why)."""
+    try:
+        return is_fleet_text(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError):
+        return False
