@@ -27,6 +27,9 @@ from gcs.planning.conic import _settings as conic_settings
 from gcs.planning.matrices import Limits
 from gcs.planning.separation import HullGrid
 
+# Clarabel's static KKT regularization for a second try after a NumericalError (its default: 1e-8); the
+# plane offsets d have no cost, which can leave the KKT system nearly singular on a nearly infeasible fleet.
+RETRY_REGULARIZATION = 1e-7
 SEP_TIGHT = 1e-6  # the planes' half-margin is 1/2 (1 + SEP_TIGHT): solver tolerance stays inside the margin
 
 
@@ -107,6 +110,9 @@ class FleetProgram:
         backoff, solve_s, setup_s, iters = BACKOFF, 0.0, 0.0, 0
         while True:
             sol = self._solve_once(Ws, lim, planes, backoff)
+            if not sol.solved and sol.plane_weight is None:  # NumericalError & co.: more regularization, once
+                solve_s, setup_s, iters = solve_s + sol.solve_time_s, setup_s + sol.setup_time_s, iters + sol.iterations
+                sol = self._solve_once(Ws, lim, planes, backoff, RETRY_REGULARIZATION)
             solve_s += sol.solve_time_s
             setup_s += sol.setup_time_s
             iters += sol.iterations
@@ -127,7 +133,8 @@ class FleetProgram:
             worst = max(worst, 1.0 - float(gap[0]))
         return worst
 
-    def _solve_once(self, Ws: list[Array], lim: Limits, planes: list[PlaneRow], backoff: float) -> FleetSolution:
+    def _solve_once(self, Ws: list[Array], lim: Limits, planes: list[PlaneRow], backoff: float,
+                    regularization: float | None = None) -> FleetSolution:
         clock = self._clock
         t0 = clock()
         tan_in = math.tan(lim.eps_d) * (1.0 - backoff)
@@ -144,7 +151,10 @@ class FleetProgram:
         cones = [c for p in self.probs for c in p._cones] + ([clarabel.NonnegativeConeT(A_sep.shape[0])] if K else [])
         A.sort_indices()
         Pq.sort_indices()
-        solver = clarabel.DefaultSolver(Pq, np.zeros(A.shape[1]), A, b, cones, conic_settings())
+        settings = conic_settings()
+        if regularization is not None:
+            settings.static_regularization_constant = regularization
+        solver = clarabel.DefaultSolver(Pq, np.zeros(A.shape[1]), A, b, cones, settings)
         t1 = clock()
         sol = solver.solve()
         t2 = clock()
