@@ -98,3 +98,34 @@ def test_links_and_crazyradio_dongles_are_per_vehicle():
     assert fleet.vehicles[1].crazyradio is None
     m = fails(text.replace("crazyradio: 'radio://0'", "crazyradio: 'usb://0'"))
     assert m["key"] == "vehicles[0].link.crazyradio"
+
+
+def test_docs_fleet_table_lists_exactly_the_fleet_keys():
+    from gcs.mission import fleet, loader
+
+    doc = (ROOT / "docs" / "mission-file.md").read_text(encoding="utf-8").split("\n## Fleet missions")[1]
+    documented = set(re.findall(r"^\| `([^`]+)`", doc, flags=re.MULTILINE))
+    expected = {f"fleet.{k}" for k in fleet.FLEET_KEYS} | {"vehicles"}
+    expected |= {f"vehicles[i].{k}" for k in fleet.VEHICLE_ENTRY_KEYS}
+    assert documented == expected
+    assert set(fleet.FLEET_TOP_KEYS) - {"fleet", "vehicles"} < set(loader.TOP_KEYS)  # the shared sections
+
+
+DOC_FLEET_EDITS = [  # the one edit of fleet-4.yaml behind each example in the fleet section, in order
+    ("  - id: cf2 ", "  - id: cf1 "),
+    ("    system_id: 3", "    system_id: 2"),
+    ("times_s: [0, 5, 10, 15]\n  - id: cf2", "times_s: [0, 5, 4, 15]\n  - id: cf2"),
+    ("times_s: [0, 7.5, 15]\n  - id: cf4", "times_s: [0, 7.5, 14]\n  - id: cf4"),
+    ("separation_m: [0.12, 0.12, 0.3]", "separation_m: [0.12, 0, 0.3]"),
+]
+
+
+def test_docs_fleet_error_examples_are_what_the_loader_says():
+    doc = (ROOT / "docs" / "mission-file.md").read_text(encoding="utf-8")
+    examples = [line for line in doc.splitlines() if line.startswith("fleet.yaml:")]
+    produced = []
+    for old, new in DOC_FLEET_EDITS:
+        with pytest.raises(MissionError) as info:
+            parse_fleet(TEXT.replace(old, new, 1), "fleet.yaml")
+        produced.append(str(info.value))
+    assert examples == produced

@@ -752,6 +752,7 @@ def test_docs_schema_table_lists_exactly_the_loader_keys() -> None:
     expected |= {f"{s}.{k}" for s, keys in sections.items() for k in keys if k != "gains"}
     expected |= {"tracker.gains.x", "tracker.gains.<axis>.k1", "tracker.gains.<axis>.k2"}
     doc = (ROOT / "docs" / "mission-file.md").read_text(encoding="utf-8")
+    doc = doc.split("\n## Fleet missions")[0]  # the fleet's table: tests/mission/test_fleet_loader.py
     documented = set(re.findall(r"^\| (?:\*\*)?`([^`]+)`", doc, flags=re.MULTILINE))
     assert documented == expected
 
