@@ -171,6 +171,7 @@ class FleetPlanner:
         costs: list[float] = []  # the fleet's cost after each joint solve
         pairs = [(a, b) for a in range(V) for b in range(a + 1, V)]
         satisfied = False  # P meets every plane of the program (true after a solve)
+        last: FleetSolution | None = None  # the last solved joint program
         while True:
             H = [hull_points(grid, Pv, r) for Pv in P]
             unsure = self._activate(H, pairs, planes, sides)
@@ -201,9 +202,10 @@ class FleetPlanner:
                 satisfied = False
                 continue
             P = list(sol.control_points)
+            last = sol
             satisfied = True
             costs.append(float(sum(sol.costs)))
-        return self._result(fleet, singles, P, planes, rounds, len(flipped), solve_s, t_start, grid)
+        return self._result(fleet, singles, P, planes, rounds, len(flipped), solve_s, t_start, grid, last)
 
     @staticmethod
     def _activate(H: Hulls, pairs: list[tuple[int, int]], planes: Planes, sides: Sides, force: bool = False) -> bool:
@@ -277,8 +279,11 @@ class FleetPlanner:
         )
 
     def _result(self, fleet: Fleet, singles: list[PlanResult], P: list[Array], planes: Planes, rounds: int,
-                flips: int, solve_s: float, t_start: float, grid: HullGrid | None) -> FleetPlanResult:
+                flips: int, solve_s: float, t_start: float, grid: HullGrid | None,
+                last: FleetSolution | None = None) -> FleetPlanResult:
         r = np.asarray(fleet.settings.separation_m, dtype=float)
+        iterations = last.iterations if last is not None else 0
+        backoff = last.backoff if last is not None else None
         results = []
         for s, Pv in zip(singles, P, strict=True):
             if Pv is s.plan.control_points:
@@ -287,8 +292,11 @@ class FleetPlanner:
             plan = Plan(degree=s.plan.degree, knots=s.plan.knots, control_points=np.asarray(Pv),
                         waypoint_times_s=s.plan.waypoint_times_s)
             cost = float(np.sum(Pv * (self.planner.problem(s.mission)[0].H @ Pv)))
+            # The joint program's figures: its solve time and iterations for the whole fleet; no per-vehicle
+            # duality gap is measured (null), the build and plan times are the vehicle's own solve alone.
             rep = replace(s.report, cost=cost, dense=dense_check(plan, s.mission), solver_status="fleet",
-                          solve_time_s=solve_s)
+                          solve_time_s=solve_s, iterations=iterations, duality_gap=None, duality_gap_rel=None,
+                          cone_backoff=backoff)
             results.append(plan_mission_with(s, plan, rep))
         t = np.linspace(results[0].plan.t0_s, results[0].plan.tf_s, N_DENSE)
         pos = [res.plan.evaluate(t) for res in results]
