@@ -146,6 +146,10 @@ class FleetPlanner:
 
     def plan(self, fleet: Fleet, max_rounds: int = MAX_ROUNDS) -> FleetPlanResult:
         t_start = self._clock()
+        m0 = fleet.vehicles[0].mission
+        if len(fleet.vehicles) > 1 and m0.spline.constraint_mode != "certified":
+            raise MissionError(f"{fleet.source}: spline.constraint_mode = {m0.spline.constraint_mode}: a fleet is "
+                               "planned in the certified mode only (separation for every time); use certified")
         _clashes(fleet)
         singles = [plan_mission(v.mission, self.planner) for v in fleet.vehicles]
         r = np.asarray(fleet.settings.separation_m, dtype=float)
@@ -153,14 +157,12 @@ class FleetPlanner:
         if V == 1:
             return self._result(fleet, singles, [s.plan.control_points for s in singles], {}, 0, 0, 0.0,
                                 t_start, None)
-        m0 = fleet.vehicles[0].mission
-        if m0.spline.constraint_mode != "certified":
-            raise MissionError(f"{fleet.source}: spline.constraint_mode = {m0.spline.constraint_mode}: a fleet is "
-                               "planned in the certified mode only (separation for every time); use certified")
         probs = [self.planner.problem(v.mission)[0] for v in fleet.vehicles]
-        assert all(isinstance(p, ConicLengthProblem) for p in probs)
-        grid = hull_grid(probs[0].knots, m0.spline.degree, fleet.settings.separation_refine)
-        prog = FleetProgram(probs, grid, r, clock=self._clock)  # type: ignore[arg-type]
+        conic = [p for p in probs if isinstance(p, ConicLengthProblem)]
+        if len(conic) != len(probs):
+            raise ValueError("the fleet planner needs Planner(certified_solver='clarabel') (the cone program)")
+        grid = hull_grid(conic[0].knots, m0.spline.degree, fleet.settings.separation_refine)
+        prog = FleetProgram(conic, grid, r, clock=self._clock)
         Ws = [equality_data(v.mission) for v in fleet.vehicles]
         lim = limits_of(m0)
         P = [s.plan.control_points for s in singles]
