@@ -31,6 +31,7 @@ from gcs.mission.fleet import Fleet
 from gcs.planning import PlanResult, plan_mission
 from gcs.planning.bspline import Array
 from gcs.planning.conic import ConicLengthProblem
+from gcs.planning.fleet_diagnosis import FleetInfeasibleError, blame, check_clashes, diagnosis
 from gcs.planning.fleet_program import FleetProgram, FleetSolution, PlaneRow
 from gcs.planning.matrices import Limits
 from gcs.planning.plan import Plan
@@ -47,7 +48,6 @@ from gcs.planning.separation import (
     plane_gaps,
     side_hint,
     unit_rows,
-    waypoint_clash,
 )
 from gcs.planning.verify import N_DENSE, dense_check
 
@@ -58,21 +58,6 @@ CERT_TOL = 1e-9  # a plane gap of at least 1 - CERT_TOL certifies (the program k
 Hulls = list[Array]  # per vehicle: (n_intervals, degree + 1, 3) scaled hull points
 Planes = dict[tuple[int, int, int], Array]  # (a, b, interval) -> unit normal (scaled), a < b
 Sides = dict[tuple[int, int], Array]  # (a, b) -> the side hint of the pair
-FAMILY = {
-    "tilt": "the tilt limit (eq. 29)",
-    "thrust_upper": "the thrust ceiling (eq. 30)",
-    "thrust_lower": "the thrust floor (eq. 30)",
-}
-
-
-class FleetInfeasibleError(InfeasiblePlanError):
-    """No certified fleet plan: which pair, when (exit code 2, one line)."""
-
-    def __init__(self, message: str, pair: tuple[str, str], t_from_s: float, t_to_s: float, proven: bool) -> None:
-        super().__init__(message)
-        self.pair, self.t_from_s, self.t_to_s, self.proven = pair, t_from_s, t_to_s, proven
-
-
 @dataclass(frozen=True)
 class PairSeparation:
     """One pair: the certified lower bounds (from the planes) and the closest approach measured densely."""
@@ -119,24 +104,6 @@ class FleetPlanResult:
         return self.report.ok and all(r.ok for r in self.results)
 
 
-def _clashes(fleet: Fleet) -> None:
-    r = np.asarray(fleet.settings.separation_m)
-    vs = fleet.vehicles
-    for i in range(len(vs)):
-        for j in range(i + 1, len(vs)):
-            a, b = vs[i].mission, vs[j].mission
-            c = waypoint_clash(a.waypoint_times_s, a.waypoints_W, b.waypoint_times_s, b.waypoints_W, r)
-            if c is not None:
-                t, dist, s = c
-                raise FleetInfeasibleError(
-                    f"{fleet.source}: fleet is infeasible: vehicles {vs[i].id} and {vs[j].id} must both be at "
-                    f"waypoints at t = {t:g} s, {dist:.3f} m apart ({s:.2f} of the separation "
-                    f"{fmt_radii(r)}, eqs. 28, 25-26: proven for any plan); move one of the two waypoints or "
-                    "change its time, or reduce fleet.separation_m",
-                    (vs[i].id, vs[j].id), t, t, True,
-                )
-
-
 class FleetPlanner:
     """plan(fleet) -> FleetPlanResult; raises FleetInfeasibleError / InfeasiblePlanError / MissionError."""
 
@@ -150,7 +117,7 @@ class FleetPlanner:
         if len(fleet.vehicles) > 1 and m0.spline.constraint_mode != "certified":
             raise MissionError(f"{fleet.source}: spline.constraint_mode = {m0.spline.constraint_mode}: a fleet is "
                                "planned in the certified mode only (separation for every time); use certified")
-        _clashes(fleet)
+        check_clashes(fleet)
         singles = [plan_mission(v.mission, self.planner) for v in fleet.vehicles]
         r = np.asarray(fleet.settings.separation_m, dtype=float)
         V = len(singles)
@@ -193,9 +160,12 @@ class FleetPlanner:
             solve_s += sol.solve_time_s
             rounds += 1
             if not sol.solved:
-                pair = self._blame(sol, planes)
+                pair = blame(sol, planes)
                 if pair in flipped or sol.plane_weight is None:
-                    raise self._diagnosis(fleet, sol, planes, grid, len(flipped))
+                    def prog_for(scale: float) -> FleetProgram:
+                        return FleetProgram(conic, grid, scale * r, clock=self._clock)
+
+                    raise diagnosis(fleet, sol, planes, grid, len(flipped), prog_for, Ws, lim)
                 flipped.add(pair)
                 sides[pair] = -sides.get(pair, side_hint(H[pair[0]], H[pair[1]]))
                 for key in [k for k in planes if k[:2] == pair]:
@@ -240,45 +210,6 @@ class FleetPlanner:
     def _solve(prog: FleetProgram, Ws: list[Array], lim: Limits, planes: Planes) -> FleetSolution:
         rows = [PlaneRow(a, b, k, tuple(float(v) for v in n)) for (a, b, k), n in planes.items()]
         return prog.solve(Ws, lim, rows)
-
-    @staticmethod
-    def _blame(sol: FleetSolution, planes: Planes) -> tuple[int, int]:
-        keys = list(planes)
-        if sol.plane_weight is None or not keys:
-            return (0, 1)
-        per_pair: dict[tuple[int, int], float] = {}
-        for key, w in zip(keys, sol.plane_weight, strict=True):
-            per_pair[key[:2]] = per_pair.get(key[:2], 0.0) + float(w)
-        return max(per_pair, key=lambda p: per_pair[p])
-
-    def _diagnosis(self, fleet: Fleet, sol: FleetSolution, planes: Planes, grid: HullGrid,
-                   flips: int) -> InfeasiblePlanError:
-        if sol.plane_weight is None:
-            return InfeasiblePlanError(
-                f"{fleet.source}: the fleet program was not solved and no infeasibility certificate was found "
-                f"(clarabel: {sol.status} after {sol.iterations} iterations); give the vehicles more time or space")
-        ids = fleet.ids
-        keys = list(planes)
-        pair = self._blame(sol, planes)
-        w_pair = np.array([float(w) if k[:2] == pair else 0.0 for k, w in zip(keys, sol.plane_weight, strict=True)])
-        top = float(w_pair.max())
-        ks = [keys[i][2] for i in np.nonzero(w_pair > 0.1 * top)[0]]
-        t_from, t_to = float(grid.t_from_s[min(ks)]), float(grid.t_to_s[max(ks)])
-        fam = sol.family_weight or {}
-        total = float(sol.plane_weight.sum()) + sum(fam.values())
-        (v, f), wf = max(fam.items(), key=lambda kv: kv[1]) if fam else ((0, "tilt"), 0.0)
-        with_what = (f"together with {FAMILY[f]} of {ids[v]} ({wf / total:.0%} of the proof)" if wf > 1e-6 * total
-                     else "with their waypoints and boundary conditions alone")
-        a, b = ids[pair[0]], ids[pair[1]]
-        r = fleet.settings.separation_m
-        return FleetInfeasibleError(
-            f"{fleet.source}: fleet is infeasible: vehicles {a} and {b} cannot keep the separation {fmt_radii(r)} "
-            f"at t = {t_from:.2f}-{t_to:.2f} s {with_what}: clarabel's infeasibility certificate, checked, for the "
-            f"separating planes tried ({flips + 1} choice(s) of sides; the choice of sides is not convex, so this "
-            f"proves it for these planes only); give {a} or {b} more time around t = {0.5 * (t_from + t_to):.1f} s, "
-            "move a waypoint of one of them away from the other's path, or reduce fleet.separation_m",
-            (a, b), t_from, t_to, False,
-        )
 
     def _result(self, fleet: Fleet, singles: list[PlanResult], P: list[Array], planes: Planes, rounds: int,
                 flips: int, solve_s: float, t_start: float, grid: HullGrid | None,
@@ -352,3 +283,6 @@ def plan_mission_with(single: PlanResult, plan: Plan, report: PlanReport) -> Pla
 
 def plan_fleet(fleet: Fleet, planner: FleetPlanner | None = None) -> FleetPlanResult:
     return (planner or FleetPlanner()).plan(fleet)
+
+
+__all__ = ["FleetInfeasibleError", "FleetPlanResult", "FleetPlanner", "FleetReport", "PairSeparation", "plan_fleet"]

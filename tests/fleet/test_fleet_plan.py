@@ -136,6 +136,12 @@ def test_a_head_on_crossing_without_time_to_go_around_gets_the_pair_and_the_time
     assert "infeasibility certificate, checked" in msg
     assert "tilt limit (eq. 29)" in msg
     assert "proves it for these planes only" in msg
+    # the measured fix (bisection with the same planes and solver) is a fix for the whole planner too
+    assert err.eps_d_needed_deg is not None
+    assert 5.0 < err.eps_d_needed_deg < 8.0
+    assert f"limits.eps_d_deg >= {math.ceil(err.eps_d_needed_deg * 100) / 100:.2f}" in msg
+    eased = text.replace("eps_d_deg: 5", f"eps_d_deg: {err.eps_d_needed_deg + 0.01:.2f}")
+    assert FleetPlanner().plan(parse_fleet(eased.format(T=3.4), "head-on.yaml")).ok
     # each alone is fine, and with more time the pair is certified
     res = FleetPlanner().plan(parse_fleet(text.format(T=4.0), "head-on.yaml"))
     assert res.ok
