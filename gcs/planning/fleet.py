@@ -76,7 +76,7 @@ class PairSeparation:
 class FleetReport:
     certified: bool
     rounds: int  # joint solves (0: the independent plans were already separated)
-    side_flips: int
+    retries: int  # pairs re-planned after a refusal (leaning harder to their side, then the other side)
     n_planes: int
     n_intervals: int  # hull intervals per pair
     separation_m: tuple[float, float, float]
@@ -135,7 +135,8 @@ class FleetPlanner:
         P = [s.plan.control_points for s in singles]
         planes: dict[tuple[int, int, int], np.ndarray] = {}
         sides: dict[tuple[int, int], np.ndarray] = {}
-        flipped: set[tuple[int, int]] = set()
+        tries: dict[tuple[int, int], int] = {}  # per pair: re-plans after a refusal (harder, then the other side)
+        strong: set[tuple[int, int]] = set()  # pairs whose normals lean hard to their side
         rounds, solve_s = 0, 0.0
         costs: list[float] = []  # the fleet's cost after each joint solve
         pairs = [(a, b) for a in range(V) for b in range(a + 1, V)]
@@ -143,7 +144,7 @@ class FleetPlanner:
         last: FleetSolution | None = None  # the last solved joint program
         while True:
             H = [hull_points(grid, Pv, r) for Pv in P]
-            unsure = self._activate(H, pairs, planes, sides)
+            unsure = self._activate(H, pairs, planes, sides, strong)
             if not planes:
                 break  # the independent plans are separated everywhere
             if satisfied and not unsure and len(costs) >= 2 and costs[-2] - costs[-1] <= CONVERGE * costs[-2]:
@@ -161,27 +162,37 @@ class FleetPlanner:
             rounds += 1
             if not sol.solved:
                 pair = blame(sol, planes)
-                if pair in flipped or sol.plane_weight is None:
+                tried = tries.get(pair, 0)
+                if tried >= 2 or sol.plane_weight is None:
                     def prog_for(scale: float) -> FleetProgram:
                         return FleetProgram(conic, grid, scale * r, clock=self._clock)
 
-                    raise diagnosis(fleet, sol, planes, grid, len(flipped), prog_for, Ws, lim)
-                flipped.add(pair)
-                sides[pair] = -sides.get(pair, side_hint(H[pair[0]], H[pair[1]]))
+                    raise diagnosis(fleet, sol, planes, grid, tried + 1, prog_for, Ws, lim)
+                tries[pair] = tried + 1
+                if tried == 0:  # lean harder to the same side: the normals turn over several intervals
+                    strong.add(pair)
+                else:  # then the other side
+                    sides[pair] = -sides.get(pair, side_hint(H[pair[0]], H[pair[1]]))
                 for key in [k for k in planes if k[:2] == pair]:
                     del planes[key]
-                self._activate(H, [pair], planes, sides, force=True)
+                self._activate(H, [pair], planes, sides, strong, force=True)
                 satisfied = False
                 continue
             P = list(sol.control_points)
             last = sol
             satisfied = True
             costs.append(float(sum(sol.costs)))
-        return self._result(fleet, singles, P, planes, rounds, len(flipped), solve_s, t_start, grid, last)
+        return self._result(fleet, singles, P, planes, rounds, sum(tries.values()), solve_s, t_start, grid, last)
 
     @staticmethod
-    def _activate(H: Hulls, pairs: list[tuple[int, int]], planes: Planes, sides: Sides, force: bool = False) -> bool:
-        """Add planes where the plans come closer than ACTIVATE; True if one of them is closer than 1."""
+    def _activate(H: Hulls, pairs: list[tuple[int, int]], planes: Planes, sides: Sides, strong: set[tuple[int, int]],
+                  force: bool = False) -> bool:
+        """Add planes where the plans come closer than ACTIVATE; True if one of them is closer than 1.
+
+        Where a pair comes closer than 1, its normals are D + u (D: centre to centre, u: the side hint, scaled
+        units): they turn through u where the centres meet. For a strong pair D / max(|D|, 1) + u: at most
+        45 degrees from u anywhere, so the turn spreads over the intervals around the crossing (a fast crossing
+        within one interval otherwise flips the normal from one interval to the next)."""
         unsure = False
         for a, b in pairs:
             n_c = centre_normals(H[a], H[b])
@@ -192,6 +203,8 @@ class FleetPlanner:
             if force or np.min(gaps[new]) < 1.0:
                 u = sides.setdefault((a, b), side_hint(H[a], H[b]))
                 D = H[b].mean(axis=1) - H[a].mean(axis=1)
+                if (a, b) in strong:
+                    D = D / np.maximum(np.linalg.norm(D, axis=1, keepdims=True), 1.0)
                 n_c = unit_rows(D + u[None, :])
             unsure |= bool(np.min(gaps[new]) < 1.0)
             for k in new:
@@ -261,7 +274,7 @@ class FleetPlanner:
             violations.extend(f"{vid}: {v}" for v in res.report.dense.violations)
         pairs.sort(key=lambda p: p.certified_min_scaled)
         report = FleetReport(
-            certified=certified, rounds=rounds, side_flips=flips, n_planes=len(planes), n_intervals=n_int,
+            certified=certified, rounds=rounds, retries=flips, n_planes=len(planes), n_intervals=n_int,
             separation_m=tuple(float(v) for v in r), cost=float(sum(x.report.cost for x in results)),
             independent_cost=float(sum(s.report.cost for s in singles)), solve_time_s=solve_s,
             plan_time_s=self._clock() - t_start, pairs=tuple(pairs), dense_n_times=N_DENSE,

@@ -127,8 +127,8 @@ def diagnosis(fleet: Fleet, sol: FleetSolution, planes: Planes, grid: HullGrid, 
     return FleetInfeasibleError(
         f"{fleet.source}: fleet is infeasible: vehicles {a} and {b} cannot keep the separation {fmt_radii(r)} "
         f"at t = {t_from:.2f}-{t_to:.2f} s {with_what}: clarabel's infeasibility certificate, checked, for the "
-        f"separating planes tried ({flips + 1} choice(s) of sides; the choice of sides is not convex, so this "
-        f"proves it for these planes only){measured}; give {a} or {b} more time around "
+        f"separating planes tried ({flips} for this pair: its side, leaning harder, the other side; the choice "
+        f"of sides is not convex, so this proves it for these planes only){measured}; give {a} or {b} more time around "
         f"t = {0.5 * (t_from + t_to):.1f} s, move a waypoint of one of them away from the other's path, or reduce "
         "fleet.separation_m",
         (a, b), t_from, t_to, False, separation_scale_needed=scale, eps_d_needed_deg=eps,

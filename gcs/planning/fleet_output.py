@@ -24,7 +24,7 @@ def format_fleet_report(res: FleetPlanResult) -> str:
         f"fleet {f.name!r} ({f.source}): {len(f.vehicles)} vehicles over [{m0.t0_s:g}, {m0.tf_s:g}] s, separation "
         f"{fmt_radii(r.separation_m)} (ellipsoid radii: certified when ||(p_a - p_b) / r|| >= 1)",
         f"plan: {'certified' if r.certified else 'NOT certified'} after {r.rounds} joint solve(s) "
-        f"({r.side_flips} side flip(s)), {r.n_planes} separating planes over {r.n_intervals} hull intervals per pair "
+        f"({r.retries} pair retries), {r.n_planes} separating planes over {r.n_intervals} hull intervals per pair "
         f"(refine {f.settings.separation_refine}); cost (32) {r.cost:.4f} m^2/s (each alone {r.independent_cost:.4f}, "
         f"{extra:+.2f} %); joint solves {r.solve_time_s * 1e3:.0f} ms, plan total {r.plan_time_s * 1e3:.0f} ms",
         "vehicle  sysid  max eps(t) [deg] (eps_d)  thrust [m/s^2] (band)        cost [m^2/s]  dense check",
@@ -70,7 +70,7 @@ def fleet_to_dict(res: FleetPlanResult, plan_paths: dict[str, str]) -> dict[str,
                       "plan": plan_paths[v.id], "ok": x.ok} for v, x in zip(res.fleet.vehicles, res.results,
                                                                                 strict=True)],
         "report": {
-            "ok": res.ok, "certified": r.certified, "rounds": r.rounds, "side_flips": r.side_flips,
+            "ok": res.ok, "certified": r.certified, "rounds": r.rounds, "retries": r.retries,
             "n_planes": r.n_planes, "n_intervals": r.n_intervals, "cost": r.cost,
             "independent_cost": r.independent_cost, "solve_time_s": r.solve_time_s, "plan_time_s": r.plan_time_s,
             "dense_n_times": r.dense_n_times, "violations": list(r.violations),
