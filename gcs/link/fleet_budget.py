@@ -77,8 +77,10 @@ def shared_link_problem(link: SharedLink) -> str | None:
     slower = next((r for r in BUDGET_RATES if r < link.rate_hz and fits(r) >= n), None)
     ids = ", ".join(link.vehicle_ids)
     how = f"fly all {n} at tracker.rate_hz <= {slower:g}" if slower else "no listed rate carries them all"
+    split = (f", or split them over {math.ceil(n / carried)} links" if carried else
+             " (not even one vehicle fits at this rate)")
     return (f"link budget: {n} vehicles ({ids}) at {link.rate_hz:g} Hz do not fit on {what}: it carries "
-            f"{carried} at {link.rate_hz:g} Hz; {how}, or split them over {math.ceil(n / max(carried, 1))} links")
+            f"{carried} at {link.rate_hz:g} Hz; {how}{split}")
 
 
 def shared_links(vehicles: Iterable[tuple[str, str, str | None, bool]], rate_hz: float) -> list[SharedLink]:

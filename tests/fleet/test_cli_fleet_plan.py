@@ -65,3 +65,18 @@ def test_a_fleet_refuses_the_sampled_mode():
     proc = run_gcs("plan", str(FLEET4), "--mode", "sampled")
     assert proc.returncode == 1
     assert "certified mode only" in proc.stderr
+
+
+def test_vehicles_sharing_a_radio_they_do_not_fit_get_the_budget_line(tmp_path):
+    text = FLEET4.read_text()
+    for i in range(1, 5):
+        text = text.replace(f"    system_id: {i}\n",
+                            f"    system_id: {i}\n    link: {{url: 'serial:///dev/ttyUSB0?baud=57600'}}\n")
+    shared = tmp_path / "shared.yaml"
+    shared.write_text(text)
+    proc = run_gcs("plan", str(shared))
+    assert proc.returncode == 0, proc.stderr  # the plan itself is fine; flying it on that radio is not
+    (line,) = [x for x in proc.stdout.splitlines() if x.startswith("WARNING: link budget")]
+    assert "4 vehicles (cf1, cf2, cf3, cf4) at 100 Hz do not fit on the serial radio /dev/ttyUSB0 at 57600 baud" in line
+    assert line.endswith("it carries 0 at 100 Hz; fly all 4 at tracker.rate_hz <= 10 (not even one vehicle fits at "
+                         "this rate)")
