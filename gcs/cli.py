@@ -62,8 +62,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 def cmd_fly(args: argparse.Namespace) -> int:
     """`gcs fly MISSION`: plan, connect, fly at the fixed rate, write the flight folder."""
+    from gcs.mission.fleet import is_fleet_file
     from gcs.runtime.fly import FlyRequest, fly
 
+    if is_fleet_file(args.mission):
+        raise GcsError(f"{args.mission}: a fleet mission (a vehicles list); gcs fly flies one vehicle and flying a "
+                       f"fleet is not supported yet: plan it with `gcs plan {args.mission} --out DIR`")
     request = FlyRequest(
         mission_path=args.mission, link_url=args.link, out_dir=args.out, seed=args.seed,
         sensing="perfect" if args.perfect_sensing else "loco", range_noise_std_m=args.range_noise_std,

@@ -80,3 +80,10 @@ def test_vehicles_sharing_a_radio_they_do_not_fit_get_the_budget_line(tmp_path):
     assert "4 vehicles (cf1, cf2, cf3, cf4) at 100 Hz do not fit on the serial radio /dev/ttyUSB0 at 57600 baud" in line
     assert line.endswith("it carries 0 at 100 Hz; fly all 4 at tracker.rate_hz <= 10 (not even one vehicle fits at "
                          "this rate)")
+
+
+def test_gcs_fly_says_a_fleet_is_not_flown_yet():
+    proc = run_gcs("fly", str(FLEET4), "--telemetry", "off")
+    assert proc.returncode == 1
+    assert "Traceback" not in proc.stderr
+    assert "flying a fleet is not supported yet: plan it with `gcs plan missions/fleet-4.yaml --out DIR`" in proc.stderr
