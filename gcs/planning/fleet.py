@@ -12,7 +12,8 @@
    to the new centres where the current plans still clear it (the cost can only go down), and re-solve
    until the cost changes by less than CONVERGE or MAX_ROUNDS; intervals that came closer join.
 4. An infeasible joint program gives a checked certificate: the pair and interval it leans on; that pair
-   is tried once with the other side; then the diagnosis (which pair, when, what to change).
+   is planned again leaning harder to its side, then with the other side; then the diagnosis (which pair,
+   when, the fix measured with the same planes; gcs/planning/fleet_diagnosis.py).
 
 The choice of sides is not convex, so "infeasible" after step 4 is a proof only for the planes tried;
 the message says so (a waypoint clash of step 1 is a proof for every plan).
