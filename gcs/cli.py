@@ -36,10 +36,15 @@ def gcs_version() -> str:
 def cmd_plan(args: argparse.Namespace) -> int:
     """`gcs plan MISSION [--out plan.json]`: plan, verify, design; exit 0 only if verified."""
     from gcs.mission import load_mission
+    from gcs.mission.fleet import is_fleet_file
     from gcs.planning import plan_mission
     from gcs.planning.plan_file import write_plan
     from gcs.planning.report_text import format_report
 
+    if is_fleet_file(args.mission):  # a fleet mission (docs/mission-file.md, "Fleet missions")
+        from gcs.planning.fleet_cli import cmd_plan_fleet
+
+        return cmd_plan_fleet(args)
     if args.out is not None:
         check_out_file(args.out, "--out")
     mission = load_mission(args.mission)
@@ -57,8 +62,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 def cmd_fly(args: argparse.Namespace) -> int:
     """`gcs fly MISSION`: plan, connect, fly at the fixed rate, write the flight folder."""
+    from gcs.mission.fleet import is_fleet_file
     from gcs.runtime.fly import FlyRequest, fly
 
+    if is_fleet_file(args.mission):
+        raise GcsError(f"{args.mission}: a fleet mission (a vehicles list); gcs fly flies one vehicle and flying a "
+                       f"fleet is not supported yet: plan it with `gcs plan {args.mission} --out DIR`")
     request = FlyRequest(
         mission_path=args.mission, link_url=args.link, out_dir=args.out, seed=args.seed,
         sensing="perfect" if args.perfect_sensing else "loco", range_noise_std_m=args.range_noise_std,
