@@ -23,7 +23,8 @@ from firmware_sim.clock import WallClock
 from firmware_sim.crtp_endpoint import CrtpEndpoint
 from firmware_sim.link import LinkError, SerialLink, UdpLink, parse_link_url
 from firmware_sim.mavlink_endpoint import Endpoint, StreamRates
-from firmware_sim.params import CommanderParams, LocoParams, SimConfig
+from firmware_sim.params import CommanderParams, DisturbanceParams, LocoParams, SimConfig
+from firmware_sim.profiles import profile_names, vehicle_params, with_options
 from firmware_sim.setpoint_log import SetpointLog
 from firmware_sim.truth_log import TruthLog
 from firmware_sim.vehicle import Vehicle
@@ -76,6 +77,44 @@ def _position(text: str) -> tuple[float, float, float]:
     return vals  # type: ignore[return-value]
 
 
+def _floats(text: str, n: int, option: str, example: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"{option} {text!r} must be {n} numbers separated by commas, e.g. {example}") from None
+    if len(vals) != n or not all(map(math.isfinite, vals)):
+        raise UsageError(f"{option} {text!r} must be {n} finite numbers separated by commas, e.g. {example}")
+    return vals
+
+
+def _on_off(value: str | None) -> bool | None:
+    return None if value is None else value == "on"
+
+
+def vehicle_from_args(a: argparse.Namespace) -> tuple[Any, DisturbanceParams]:
+    """(VehicleParams, DisturbanceParams) of --vehicle and its overrides; raises UsageError."""
+    try:
+        vp = vehicle_params(a.vehicle)
+        gains = _floats(a.motor_gains, 4, "--motor-gains", "1,1.02,0.98,1") if a.motor_gains else None
+        vp = with_options(vp, battery=a.battery, compensated=_on_off(a.battery_compensation), charge=a.battery_charge,
+                          mass_kg=a.mass, ground_effect=_on_off(a.ground_effect), motor_gains=gains,  # type: ignore[arg-type]
+                          drag=a.drag)
+        if not (math.isfinite(vp.mass_kg) and 0.005 <= vp.mass_kg <= 1.0):
+            raise ValueError(f"--mass {vp.mass_kg!r} must be 0.005..1 kg")
+        step = _floats(a.mass_step, 2, "--mass-step", "5,0.003") if a.mass_step else None
+        dist = DisturbanceParams(
+            force_W_n=_floats(a.force, 3, "--force", "0.005,0,0") if a.force else (0.0, 0.0, 0.0),  # type: ignore[arg-type]
+            gust_W_n=_floats(a.gust, 3, "--gust", "0.01,0,0") if a.gust else (0.0, 0.0, 0.0),  # type: ignore[arg-type]
+            gust_period_s=a.gust_period,
+            mass_step_t_s=step[0] if step else None,
+            mass_step_kg=step[1] if step else 0.0,
+        )
+    except ValueError as e:
+        raise UsageError(f"{e}; fix --vehicle / --battery* / --mass / --motor-gains / --drag / --force / --gust / "
+                         "--mass-step") from None
+    return vp, dist
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         raise UsageError(message)
@@ -120,6 +159,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tumble-check", choices=("on", "off"), default="off",
                    help="the firmware's tumble lock (acc z < 0.5 g for 1 s while flying); default off")
     p.add_argument("--truth-log", default=None, help="write ground truth CSV to this path as the flight goes")
+    v = p.add_argument_group("vehicle profile and disturbances (docs/firmware_sim.md)")
+    v.add_argument("--vehicle", choices=profile_names(), default="paper-2017",
+                   help="vehicle profile: paper-2017 (the paper's vehicle, default) or cf21plus (Crazyflie 2.1+ today)")
+    v.add_argument("--battery", choices=("ideal", "lipo"), default=None,
+                   help="ideal (constant 3.9 V) or a 250 mAh 1S LiPo that drains and sags (default: the profile's)")
+    v.add_argument("--battery-compensation", choices=("on", "off"), default=None,
+                   help="the firmware's battery-voltage compensation of the motors (default: the profile's)")
+    v.add_argument("--battery-charge", type=float, default=None, metavar="F",
+                   help="LiPo charge at boot, 0..1 (default 1)")
+    v.add_argument("--mass", type=float, default=None, metavar="KG",
+                   help="take-off mass in kg (default: the profile's)")
+    v.add_argument("--motor-gains", default=None, metavar="G1,G2,G3,G4",
+                   help="per-motor thrust factors M1..M4, 0.5..1.5 (default 1,1,1,1)")
+    v.add_argument("--ground-effect", choices=("on", "off"), default=None,
+                   help="thrust gain near the floor (default off)")
+    v.add_argument("--drag", type=float, default=None, metavar="N_S_M",
+                   help="linear drag in N/(m/s) (default: the profile's; paper-2017 0, cf21plus 0.0135)")
+    v.add_argument("--force", default=None, metavar="X,Y,Z", help="constant external force, world z-up, N")
+    v.add_argument("--gust", default=None, metavar="X,Y,Z", help="sinusoidal gust amplitude, world z-up, N")
+    v.add_argument("--gust-period", type=float, default=2.0, metavar="S", help="gust period in s (default 2)")
+    v.add_argument("--mass-step", default=None, metavar="T,DKG",
+                   help="at simulated time T s the mass changes by DKG kg (e.g. 5,0.003: a 3 g payload)")
     p.add_argument("--setpoint-log", default=None, metavar="PATH",
                    help="write every setpoint received, stamped with the system's monotonic clock (latency figures)")
     p.add_argument("--attitude-hz", type=float, default=100.0, help="realtime ATTITUDE(+_QUATERNION) rate")
@@ -185,6 +246,10 @@ def parse_args(argv: list[str] | None) -> RunOptions:
         raise UsageError(f"--baud {a.baud} must be 50..20000000")
     if a.serial_queue_bytes < 280:
         raise UsageError(f"--serial-queue-bytes {a.serial_queue_bytes} must be at least 280 (one MAVLink 2 frame)")
+    if a.battery_charge is not None and not 0.0 <= a.battery_charge <= 1.0:
+        raise UsageError(f"--battery-charge {a.battery_charge!r} must be 0..1")
+    if not (math.isfinite(a.gust_period) and a.gust_period > 0):
+        raise UsageError(f"--gust-period {a.gust_period!r} must be > 0 s")
     if a.attitude_quaternion_hz is None:
         a.attitude_quaternion_hz = a.attitude_hz
     for name in ("attitude_hz", "position_hz", "sys_status_hz", "attitude_quaternion_hz"):
@@ -199,8 +264,9 @@ def parse_args(argv: list[str] | None) -> RunOptions:
                 raise ValueError(f"--range-noise-std {a.range_noise_std!r} must be 0..10 m")
             loco = dataclasses.replace(loco, range_noise_std_m=a.range_noise_std)
         commander = CommanderParams(tumble_check=a.tumble_check == "on")
+        vp, dist = vehicle_from_args(a)
         config = SimConfig(sensing=sensing, start=a.start, start_position_m=_position(a.start_position), loco=loco,
-                           commander=commander, floor_z_m=a.floor_z)
+                           commander=commander, floor_z_m=a.floor_z, vehicle=vp, disturbance=dist)
     except ValueError as e:
         raise UsageError(f"{e}; fix --start / --start-position / --floor-z / --anchors / --range-noise-std") from None
     rates = StreamRates(a.attitude_hz, a.attitude_quaternion_hz, a.position_hz, a.sys_status_hz, 1.0)

@@ -39,7 +39,7 @@ from protocols import crtp
 
 PROTOCOL_VERSION = 9  # assumption: a recent firmware's CRTP protocol version (cflib needs >= 4 for V2 TOCs)
 FIRMWARE_NAME = b"firmware_sim"
-VBAT_V = 3.9  # V: no battery model (SYS_STATUS says 3900 mV too)
+VBAT_V = 3.9  # V: the ideal battery's voltage (firmware_sim.battery; a LiPo reports its own)
 TRUTH_PERIOD_TICKS = 10  # truth rows every 10 ms of simulated time
 
 
@@ -99,7 +99,7 @@ class CrtpEndpoint:
         e = self.vehicle.estimate
         roll, pitch, yaw = quat_to_firmware_euler_deg(*e.q_wxyz_WB)
         gyro_deg_s = (math.degrees(w) for w in e.omega_B)
-        values = (*e.p_W, *e.v_W, roll, pitch, yaw, VBAT_V, *gyro_deg_s)
+        values = (*e.p_W, *e.v_W, roll, pitch, yaw, self.vehicle.battery.voltage_v, *gyro_deg_s)
         return dict(enumerate(values))
 
     def _send_due_logs(self) -> None:

@@ -158,10 +158,12 @@ class Endpoint:
         self._last_hb_wall = self.clock.wall_s()
 
     def _send_sys_status(self) -> None:
+        """SYS_STATUS: the battery's terminal voltage [mV], current [cA] and charge [%] (ideal battery: -1, -1)."""
         c = self.counters
         v = self.vehicle
         self.tx.sys_status_send(
-            _SENSORS, _SENSORS, _SENSORS, 0, 3900, -1, -1, 0,
+            _SENSORS, _SENSORS, _SENSORS, 0, round(v.battery.voltage_v * 1000.0), _current_ca(v),
+            v.battery.remaining_pct(), 0,
             min(c.rx_bad + c.rx_sig_refused, 65535), min(c.rx_foreign, 65535), min(c.setpoints_rejected, 65535),
             min(v.commander.ignored, 65535), min(v.loco.rejected, 65535),
         )
@@ -382,6 +384,13 @@ class Endpoint:
             if self.truth_log is not None and self.clock.wall_s() - last_flush > 1.0:
                 self.truth_log.flush()  # readable while the flight goes on
                 last_flush = self.clock.wall_s()
+
+
+def _current_ca(vehicle: Vehicle) -> int:
+    """SYS_STATUS current_battery [cA]: the LiPo's current; -1 (not measured) for the ideal battery."""
+    if vehicle.battery.ideal:
+        return -1
+    return min(32767, round(vehicle.battery.current_a * 100.0))
 
 
 def _param_name(raw: object) -> str:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from firmware_sim.battery import BatteryParams
+from firmware_sim.motors import MotorModel
 from protocols.loco_room import DEFAULT_ANCHORS_W
 from protocols.thrust import DEFAULT_MASS_KG
 
@@ -40,6 +42,12 @@ class VehicleParams:
     gyro_lpf_hz: float = 80.0  # Hz: 2-pole low-pass on the gyro (FW sensors_bmi088_bmp3xx.c)
     gravity_m_s2: float = 9.81  # m/s^2: same value as protocols.thrust.G
     linear_drag_n_s_m: float = 0.0  # N/(m/s): optional linear air drag (0 = none, as the paper's model)
+    profile: str = "paper-2017"  # name of the vehicle profile (protocols/vehicle_profiles.py, firmware_sim/profiles.py)
+    motor: MotorModel = field(default_factory=MotorModel)  # command + battery voltage -> thrust (Förster, ideal)
+    battery: BatteryParams = field(default_factory=BatteryParams)  # "ideal": constant 3.9 V, no drain
+    motor_gains: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)  # 1: per-motor thrust spread (M1..M4)
+    ground_effect: bool = False  # Cheeseman-Bennett thrust gain near the floor (off: the paper's model)
+    rotor_radius_m: float = 0.0234  # m: propeller radius (drone-models 0.1.0 cf2x_P250 prop_radius)
 
 
 @dataclass(frozen=True)
@@ -122,6 +130,34 @@ class EstimatorParams:
 
 
 @dataclass(frozen=True)
+class DisturbanceParams:
+    """Disturbance inputs for tests and demos (all off by default): world forces and a step in mass."""
+
+    force_W_n: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N, world z-up: a constant external force
+    gust_W_n: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N, world z-up: amplitude of a sinusoidal gust
+    gust_period_s: float = 2.0  # s: period of the gust, F_gust(t) = gust_W_n sin(2 pi t / period)
+    mass_step_t_s: float | None = None  # s of simulated time: when the mass changes (None: never)
+    mass_step_kg: float = 0.0  # kg: the change (a payload picked up > 0, dropped < 0)
+
+    def __post_init__(self) -> None:
+        for name in ("force_W_n", "gust_W_n"):
+            v = getattr(self, name)
+            if len(v) != 3 or not all(math.isfinite(c) for c in v):
+                raise ValueError(f"{name} {v!r} must be three finite numbers in N")
+        if not (math.isfinite(self.gust_period_s) and self.gust_period_s > 0):
+            raise ValueError(f"gust period {self.gust_period_s!r} s must be > 0")
+        if self.mass_step_t_s is not None and not (math.isfinite(self.mass_step_t_s) and self.mass_step_t_s >= 0):
+            raise ValueError(f"mass step time {self.mass_step_t_s!r} s must be >= 0")
+        if not math.isfinite(self.mass_step_kg):
+            raise ValueError(f"mass step {self.mass_step_kg!r} kg must be finite")
+
+    @property
+    def active(self) -> bool:
+        """Any disturbance configured."""
+        return any(self.force_W_n) or any(self.gust_W_n) or self.mass_step_t_s is not None
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """Everything one emulator run needs, apart from the clock and the random generator."""
 
@@ -134,6 +170,7 @@ class SimConfig:
     start: str = "floor"  # "floor" (resting at z = 0) or "airborne" (held hovering until first thrust)
     start_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, world z-up; z ignored on the floor
     floor_z_m: float = 0.0  # m: world z of the floor (the vehicle rests and lands there)
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
 
     def __post_init__(self) -> None:
         if self.sensing not in ("loco", "perfect"):
@@ -148,5 +185,7 @@ class SimConfig:
             raise ValueError(
                 f"airborne start needs z > the floor ({self.floor_z_m:g} m), got z = {self.start_position_m[2]!r} m"
             )
+        if self.vehicle.mass_kg + self.disturbance.mass_step_kg <= 0.0 and self.disturbance.mass_step_t_s is not None:
+            raise ValueError(f"a mass step of {self.disturbance.mass_step_kg!r} kg leaves no mass")
         if len(self.loco.anchors) < 4 and self.sensing == "loco":
             raise ValueError(f"Loco needs at least 4 anchors, got {len(self.loco.anchors)}")

@@ -33,6 +33,9 @@ class RigidBody:
         "acc_B",
         "drag",
         "floor_z",
+        "fx_ext",
+        "fy_ext",
+        "fz_ext",
         "g",
         "ixx",
         "iyy",
@@ -59,6 +62,7 @@ class RigidBody:
     ) -> None:
         self.mass, self.ixx, self.iyy, self.izz, self.g, self.drag = mass, ixx, iyy, izz, g, drag
         self.floor_z = floor_z  # m: world z of the floor
+        self.fx_ext = self.fy_ext = self.fz_ext = 0.0  # N, world z-up: external force (disturbance input)
         self.px = self.py = 0.0
         self.pz = floor_z
         self.vx = self.vy = self.vz = 0.0
@@ -96,7 +100,7 @@ class RigidBody:
         bzy = 2.0 * (qy * qz - qw * qx)
         bzz = 1.0 - 2.0 * (qx * qx + qy * qy)
         a_thr = thrust_n / self.mass
-        if self.on_ground and a_thr * bzz <= self.g:
+        if self.on_ground and a_thr * bzz + self.fz_ext / self.mass <= self.g:
             self._rest_on_floor()
             return
         self.on_ground = False
@@ -128,18 +132,23 @@ class RigidBody:
             bzz = 1.0 - 2.0 * (qx * qx + qy * qy)
         # Translation.
         k = self.drag / self.mass
-        ax = a_thr * bzx - k * self.vx
-        ay = a_thr * bzy - k * self.vy
-        az = a_thr * bzz - k * self.vz - self.g
+        ex, ey, ez = self.fx_ext, self.fy_ext, self.fz_ext
+        ext = ex != 0.0 or ey != 0.0 or ez != 0.0
+        if ext:
+            im = 1.0 / self.mass
+            ex, ey, ez = ex * im, ey * im, ez * im
+        ax = a_thr * bzx - k * self.vx + ex
+        ay = a_thr * bzy - k * self.vy + ey
+        az = a_thr * bzz - k * self.vz - self.g + ez
         self.vx += ax * dt
         self.vy += ay * dt
         self.vz += az * dt
         self.px += self.vx * dt
         self.py += self.vy * dt
         self.pz += self.vz * dt
-        if k:
-            # Specific force in body axes: thrust plus drag rotated into the body (drag is small).
-            dxw, dyw, dzw = -k * self.vx, -k * self.vy, -k * self.vz
+        if k or ext:
+            # Specific force in body axes: thrust plus drag and the external force rotated into the body.
+            dxw, dyw, dzw = -k * self.vx + ex, -k * self.vy + ey, -k * self.vz + ez
             self.acc_B = (
                 (1 - 2 * (qy * qy + qz * qz)) * dxw + 2 * (qx * qy + qw * qz) * dyw + 2 * (qx * qz - qw * qy) * dzw,
                 2 * (qx * qy - qw * qz) * dxw + (1 - 2 * (qx * qx + qz * qz)) * dyw + 2 * (qy * qz + qw * qx) * dzw,

@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from firmware_sim.battery import Battery
 from firmware_sim.commander import Commander, WatchdogStage
 from firmware_sim.estimator import NavEkf
 from firmware_sim.filters import Lpf2p
@@ -42,6 +43,7 @@ from protocols.setpoint import FirmwareSetpoint
 from protocols.thrust import ThrustCurve
 
 _RAD2DEG = 180.0 / math.pi
+BATTERY_EVERY_TICKS = 10  # ticks: battery, voltage seen by the motors and disturbance inputs at 100 Hz
 
 
 class Estimate(NamedTuple):
@@ -71,13 +73,18 @@ class Vehicle:
         self.config = config
         self.rng = rng
         vp = config.vehicle
-        self.curve = ThrustCurve(vp.mass_kg)
+        self.curve = ThrustCurve(vp.mass_kg, full_force_n=vp.motor.full_force_n)
         self.gains: PidGains = config.gains
         self.body = RigidBody(
             vp.mass_kg, vp.ixx_kg_m2, vp.iyy_kg_m2, vp.izz_kg_m2, vp.gravity_m_s2, vp.linear_drag_n_s_m,
             config.floor_z_m,
         )
-        self.motors = Motors(vp.motor_tau_s, TICK_S)
+        self.motors = Motors(vp.motor_tau_s, TICK_S, vp.motor, vp.motor_gains)
+        self.battery = Battery(vp.battery)
+        if not self.battery.ideal:
+            self.motors.set_voltage(self.battery.voltage_v)
+        self.disturbance = config.disturbance
+        self._mass_stepped = False
         self.gyro_f = [Lpf2p(MAIN_LOOP_HZ, vp.gyro_lpf_hz) for _ in range(3)]
         self.tick = 0
         self.perfect = config.sensing == "perfect"
@@ -222,6 +229,7 @@ class Vehicle:
         gstd = self.config.estimator.gyro_noise_std_deg_s
         noise3 = self._noise3
         ekf = self.ekf
+        ground_effect = self.config.vehicle.ground_effect
         for _ in range(n_ticks):
             tick = self.tick
             t_s = tick * TICK_S
@@ -259,10 +267,41 @@ class Vehicle:
                     continue
             motors.step()
             f1, f2, f3, f4 = motors.f1, motors.f2, motors.f3, motors.f4
+            if tick % BATTERY_EVERY_TICKS == 0:
+                self._slow_physics(t_s, (f1, f2, f3, f4))
+            if ground_effect:
+                ge = self._ground_effect_gain()
+                f1, f2, f3, f4 = f1 * ge, f2 * ge, f3 * ge, f4 * ge
             # body_wrench, inlined (hot path): arm d on the diagonals, yaw torque by the ratio k.
             body.step(f1 + f2 + f3 + f4, d * (-f1 - f2 + f3 + f4), d * (-f1 + f2 + f3 - f4),
                       k * (-f1 + f2 - f3 + f4), TICK_S)
             self.tick = tick + 1
+
+    def _slow_physics(self, t_s: float, forces_n: tuple[float, float, float, float]) -> None:
+        """Every 10 ms: the battery drains and sags (the motors see the new voltage); the disturbance inputs."""
+        bat = self.battery
+        if not bat.ideal:
+            self.motors.set_voltage(bat.step(forces_n, BATTERY_EVERY_TICKS * TICK_S))
+        else:
+            bat.step(forces_n, BATTERY_EVERY_TICKS * TICK_S)
+        d = self.disturbance
+        if not d.active:
+            return
+        s = math.sin(2.0 * math.pi * t_s / d.gust_period_s) if any(d.gust_W_n) else 0.0
+        b = self.body
+        b.fx_ext = d.force_W_n[0] + d.gust_W_n[0] * s
+        b.fy_ext = d.force_W_n[1] + d.gust_W_n[1] * s
+        b.fz_ext = d.force_W_n[2] + d.gust_W_n[2] * s
+        if d.mass_step_t_s is not None and not self._mass_stepped and t_s >= d.mass_step_t_s:
+            self._mass_stepped = True
+            b.mass += d.mass_step_kg
+
+    def _ground_effect_gain(self) -> float:
+        """Cheeseman-Bennett in-ground-effect thrust ratio 1 / (1 - (R / 4 z)^2), z >= R (gain <= 1.067)."""
+        r = self.config.vehicle.rotor_radius_m
+        z = max(self.body.pz - self.config.floor_z_m, r)
+        x = r / (4.0 * z)
+        return 1.0 / (1.0 - x * x)
 
     def _power(self, out: ControlOutput) -> None:
         m = mix(out.thrust, out.roll, out.pitch, out.yaw)

@@ -6,6 +6,11 @@ normalized thrust of eq. (2) is T = 4 F(c) / m [m/s^2].
 
 With this curve the paper's T_limit = 20.18 m/s^2 at c = 65535 corresponds to a vehicle of 31.66 g
 (Crazyflie 2.x with Loco deck and battery), the default mass of the project.
+
+Today's Crazyflie 2.1+ firmware (crazyflie-firmware 2a18fc29, src/drivers/src/motors.c, battery
+compensation on) reads the 16-bit value as a force instead: F = c / 65535 * full_force_n, linear, with
+full_force_n = 0.12 N per motor. ``ThrustCurve(mass, full_force_n=0.12)`` is that mapping;
+protocols/vehicle_profiles.py names the mapping of each vehicle profile.
 """
 
 from __future__ import annotations
@@ -29,6 +34,11 @@ def motor_force_n(thrust16: float) -> float:
     return (FORSTER_A * thrust16 + FORSTER_B) * thrust16 + FORSTER_C
 
 
+def linear_motor_force_n(thrust16: float, full_force_n: float) -> float:
+    """Force of one motor [N] at command thrust16 when the 16-bit value is a force command (linear map)."""
+    return full_force_n * thrust16 / THRUST16_MAX
+
+
 def motor_command_for_force(force_n: float) -> float:
     """Inverse of motor_force_n on [0, 65535] (real-valued; below F(0) gives 0)."""
     c0 = FORSTER_C - force_n
@@ -44,18 +54,31 @@ class ThrustCurve:
     """Normalized thrust T [m/s^2] <-> 16-bit command for a vehicle of mass mass_kg."""
 
     mass_kg: float = DEFAULT_MASS_KG  # kg
+    full_force_n: float | None = None  # N per motor at 65535 for a linear (force-command) map; None: Förster
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.mass_kg) and self.mass_kg > 0.0):
             raise ValueError(f"vehicle mass_kg must be a positive finite number, got {self.mass_kg!r}")
+        f = self.full_force_n
+        if f is not None and not (math.isfinite(f) and f > 0.0):
+            raise ValueError(f"full_force_n must be a positive finite force in N, got {f!r}")
+
+    def motor_force(self, thrust16: float) -> float:
+        """Force of one motor [N] at command thrust16 under this mapping."""
+        if self.full_force_n is not None:
+            return linear_motor_force_n(thrust16, self.full_force_n)
+        return motor_force_n(thrust16)
 
     def normalized_thrust(self, thrust16: float) -> float:
         """T [m/s^2] produced by all four motors at command thrust16."""
-        return N_MOTORS * motor_force_n(thrust16) / self.mass_kg
+        return N_MOTORS * self.motor_force(thrust16) / self.mass_kg
 
     def command(self, thrust_m_s2: float) -> float:
         """Real-valued 16-bit command that produces T [m/s^2] (not clamped, not rounded)."""
-        return motor_command_for_force(thrust_m_s2 * self.mass_kg / N_MOTORS)
+        force_n = thrust_m_s2 * self.mass_kg / N_MOTORS
+        if self.full_force_n is not None:
+            return max(0.0, force_n * THRUST16_MAX / self.full_force_n)
+        return motor_command_for_force(force_n)
 
     def thrust16(self, thrust_m_s2: float) -> tuple[int, bool]:
         """Integer command for T, clamped to 0..65535; returns (value, clamped?)."""

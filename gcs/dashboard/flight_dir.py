@@ -169,6 +169,7 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     from gcs.types import VehicleState
     from protocols.frames import mavlink_euler_to_paper, quat_wxyz_to_euler_zyx
     from protocols.thrust import DEFAULT_MASS_KG, THRUST16_MAX, ThrustCurve
+    from protocols.vehicle_profiles import DEFAULT_PROFILE, get_profile
     from protocols.vehicle_telemetry import paper_state_from_attitude, world_state_from_local_position_ned
 
     flight_dir = Path(flight_dir)
@@ -195,7 +196,9 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     t_first = float(t_first)
     lockstep = summary.get("clock", summary.get("mode")) == "lockstep"
     design = _design(plan_json)
-    tracker = Tracker(design, ThrustCurve(float(summary.get("mass_kg", DEFAULT_MASS_KG))),
+    profile = get_profile(str(summary.get("vehicle_profile") or DEFAULT_PROFILE))  # older summaries: paper-2017
+    tracker = Tracker(design, ThrustCurve(float(summary.get("mass_kg", DEFAULT_MASS_KG)),
+                                          full_force_n=profile.full_force_n),
                       yaw_rate_r=math.radians(float(summary.get("yaw_rate_deg_s", 0.0))))
     ref = FlightReference(plan, float(summary.get("hover_s", 0.0)))
     if summary.get("floor_z_m") is not None:  # the whole profile gcs fly flew: take-off, plan, hover, landing

@@ -23,7 +23,8 @@ from typing import IO
 
 from gcs.errors import LinkError
 from gcs.link.transports import UdpOut
-from gcs.link.url import LinkSpec
+from gcs.link.url import SITL_PHYSICS_OPTIONS, LinkSpec
+from protocols.vehicle_profiles import UnknownProfileError, get_profile
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 STOP_GRACE_S = 2.0
@@ -45,6 +46,8 @@ class SitlOptions:
     start_position: tuple[float, float, float] = (0.0, 0.0, 1.0)  # world z-up, m
     truth_log: str | None = None  # ground-truth CSV path
     key_file: str | None = None  # MAVLink 2 signing key file (mode 0600) given to the emulator (--key-file)
+    vehicle: str | None = None  # vehicle profile (--vehicle); None: the emulator's default, paper-2017
+    physics: tuple[tuple[str, str], ...] = ()  # (URL option, value) for battery, mass, disturbances (--NAME VALUE)
     extra_args: tuple[str, ...] = ()  # appended verbatim to the command line
     ready_timeout_s: float = 10.0  # how long to wait for the READY line
     python: str = sys.executable
@@ -65,13 +68,25 @@ class SitlOptions:
         for ok, message in checks:
             if not ok:
                 raise LinkError(f"sitl option {message}")
+        if self.vehicle is not None:
+            try:
+                get_profile(self.vehicle)
+            except UnknownProfileError as e:
+                raise LinkError(f"sitl option {e}") from None
+        for key, _value in self.physics:
+            if key not in SITL_PHYSICS_OPTIONS:
+                raise LinkError(f"sitl option {key!r} is unknown (known: {', '.join(sorted(SITL_PHYSICS_OPTIONS))})")
 
     def with_url_options(self, options: Mapping[str, str], url: str = "sitl") -> SitlOptions:
         """These options overridden by the ones of a ``sitl?name=value&...`` URL."""
         changes: dict[str, object] = {}
+        physics = dict(self.physics)
         for key, raw in options.items():
             try:
-                if key in ("seed", "step_ms"):
+                if key in SITL_PHYSICS_OPTIONS:
+                    physics[key] = raw
+                    changes["physics"] = tuple(sorted(physics.items()))
+                elif key in ("seed", "step_ms"):
                     changes[key] = int(raw)
                 elif key == "range_noise_std":
                     changes["range_noise_std_m"] = float(raw)
@@ -103,6 +118,10 @@ class SitlOptions:
             args += ["--truth-log", str(self.truth_log)]
         if self.key_file is not None:  # a path, never the key itself: the command line is visible in ps
             args += ["--key-file", str(self.key_file)]
+        if self.vehicle is not None:
+            args += ["--vehicle", self.vehicle]
+        for key, value in self.physics:  # the emulator checks the values and names a bad one (exit 2)
+            args += [f"--{key.replace('_', '-')}", value]
         return [*args, *self.extra_args]
 
 

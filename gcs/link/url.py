@@ -3,7 +3,9 @@
 Accepted forms (docs/links.md)::
 
     sitl[?seed=N&mode=lockstep|realtime&step_ms=MS&sensing=loco|perfect&range_noise_std=M
-         &start=floor|airborne&start_position=X,Y,Z]
+         &start=floor|airborne&start_position=X,Y,Z&vehicle=paper-2017|cf21plus
+         &battery=ideal|lipo&battery_compensation=on|off&battery_charge=F&mass=KG&motor_gains=G1,G2,G3,G4
+         &ground_effect=on|off&drag=N_S_M&force=X,Y,Z&gust=X,Y,Z&gust_period=S&mass_step=T,DKG]
     udp://HOST:PORT        connect to a vehicle or emulator listening there (alias udpout://)
     udpin://HOST:PORT      bind there, reply to the last sender (PORT 0 = a free port)
     tcp://HOST:PORT        TCP client
@@ -32,7 +34,12 @@ ACCEPTED_FORMS = (
 SCHEME_ALIASES = {"udpout": "udp"}
 NETWORK_SCHEMES = frozenset({"udp", "udpin", "tcp"})
 SCHEMES = frozenset({"sitl", "serial", *NETWORK_SCHEMES})
-SITL_OPTIONS = frozenset({"seed", "mode", "step_ms", "sensing", "range_noise_std", "start", "start_position"})
+SITL_PHYSICS_OPTIONS = frozenset({
+    "battery", "battery_compensation", "battery_charge", "mass", "motor_gains", "ground_effect", "drag", "force",
+    "gust", "gust_period", "mass_step",
+})  # passed to firmware-sim as --NAME-WITH-DASHES VALUE (docs/firmware_sim.md checks them)
+SITL_OPTIONS = frozenset({"seed", "mode", "step_ms", "sensing", "range_noise_std", "start", "start_position",
+                          "vehicle", *SITL_PHYSICS_OPTIONS})
 SERIAL_OPTIONS = frozenset({"baud"})
 
 _LABEL = r"[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"

@@ -32,6 +32,7 @@ from gcs.mission.model import (
 )
 from protocols.loco_room import MAX_ANCHORS, MIN_ANCHORS
 from protocols.thrust import G
+from protocols.vehicle_profiles import DEFAULT_PROFILE, get_profile, profile_names
 
 SCHEMA_VERSION = 1
 
@@ -61,7 +62,7 @@ LIMIT_KEYS = {
     "eps_d_deg": True,
     "delta_g_over_g": False,
     "delta_g_m_s2": False,
-    "thrust_limit_m_s2": True,
+    "thrust_limit_m_s2": False,
     "g_m_s2": False,
 }
 SPLINE_KEYS = {"degree": False, "control_points": False, "constraint_mode": False, "samples": False, "refine": False}
@@ -69,7 +70,7 @@ TRACKER_KEYS = {"rate_hz": True, "eps_c_deg": False, "yaw_rate_deg_s": False, "g
 GAIN_AXES = {"x": True, "y": True, "z": True}
 GAIN_KEYS = {"k1": True, "k2": True}
 FLIGHT_KEYS = {"hover_s": True}
-VEHICLE_KEYS = {"mass_kg": False, "start": False, "floor_z_m": False}
+VEHICLE_KEYS = {"mass_kg": False, "start": False, "floor_z_m": False, "profile": False}
 LINK_KEYS = {"url": False, "key_file": False}
 ROOM_KEYS = {"anchors_m": True}
 
@@ -142,7 +143,8 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
     name = ck.string(top["name"], "name")
     positions, times = _waypoints(ck, top["waypoints"])
     boundary = _boundary(ck, top["boundary"]) if "boundary" in top else Boundary()
-    limits = _limits(ck, top["limits"])
+    profile_name, mass_kg = _profile_and_mass(ck, top.get("vehicle"))
+    limits = _limits(ck, top["limits"], get_profile(profile_name).t_max_m_s2(mass_kg), profile_name)
     spline = _spline(ck, top["spline"]) if "spline" in top else SplineSettings()
     tracker = _tracker(ck, top["tracker"], eps_d_deg=limits[0])
     flight = ck.mapping(top["flight"], "flight", FLIGHT_KEYS)
@@ -274,8 +276,27 @@ def _boundary(ck: Checker, node: Node) -> Boundary:
     )
 
 
-def _limits(ck: Checker, node: Node) -> tuple[float, float, float, float]:
-    """(eps_d_deg, delta_g_m_s2, thrust_limit_m_s2, g_m_s2), checked against eqs. (29), (30), (4)."""
+T_MAX_ROUNDING = 1e-3  # 1: a T_limit may exceed the profile's by this fraction (the paper's 20.18 is 20.1799 rounded)
+
+
+def _profile_and_mass(ck: Checker, node: Node | None) -> tuple[str, float]:
+    """vehicle.profile (default paper-2017) and vehicle.mass_kg (default: the profile's mass)."""
+    if node is None:
+        return DEFAULT_PROFILE, get_profile(DEFAULT_PROFILE).mass_kg
+    v = ck.mapping(node, "vehicle", VEHICLE_KEYS)
+    name = ck.string(v["profile"], "vehicle.profile", profile_names()) if "profile" in v else DEFAULT_PROFILE
+    mass = (ck.number(v["mass_kg"], "vehicle.mass_kg", lo=0.0, unit=" kg") if "mass_kg" in v
+            else get_profile(name).mass_kg)
+    return name, mass
+
+
+def _limits(
+    ck: Checker, node: Node, t_max: float = math.inf, profile_name: str = DEFAULT_PROFILE
+) -> tuple[float, float, float, float]:
+    """(eps_d_deg, delta_g_m_s2, thrust_limit_m_s2, g_m_s2), checked against eqs. (29), (30), (4).
+
+    T_limit defaults to t_max, what the profile's motors give at 65535 for the mission's mass, and may
+    not exceed it (a plan for thrust the vehicle does not have is refused before planning)."""
     lim = ck.mapping(node, "limits", LIMIT_KEYS)
     eps_d = ck.number(lim["eps_d_deg"], "limits.eps_d_deg", lo=0.0, hi=90.0, unit=" deg")
     g = ck.number(lim["g_m_s2"], "limits.g_m_s2", lo=0.0, unit=" m/s^2") if "g_m_s2" in lim else G
@@ -322,8 +343,19 @@ def _limits(ck: Checker, node: Node) -> tuple[float, float, float, float]:
         ck.fail(
             lim[key], f"limits.{key}", show(lim[key]), "g - delta_g must be > 0 (eq. 30)", "choose a smaller delta_g"
         )
-    t_node = lim["thrust_limit_m_s2"]
-    thrust_limit = ck.number(t_node, "limits.thrust_limit_m_s2", lo=0.0, unit=" m/s^2")
+    t_node = lim.get("thrust_limit_m_s2", node)
+    if "thrust_limit_m_s2" in lim:
+        thrust_limit = ck.number(t_node, "limits.thrust_limit_m_s2", lo=0.0, unit=" m/s^2")
+        if thrust_limit > t_max * (1.0 + T_MAX_ROUNDING):
+            ck.fail(
+                t_node,
+                "limits.thrust_limit_m_s2",
+                show(t_node),
+                f"the {profile_name} vehicle's motors give at most {t_max:.4g} m/s^2 at full command (eq. 4)",
+                f"lower it to {t_max:.4g} or less, drop it to use that value, or change vehicle.profile/mass_kg",
+            )
+    else:
+        thrust_limit = t_max
     if not thrust_limit > g + delta_g:
         ck.fail(
             t_node,
@@ -390,7 +422,7 @@ def _tracker(
 def _vehicle(ck: Checker, node: Node, positions: tuple[Vec3, ...]) -> VehicleSettings:
     v = ck.mapping(node, "vehicle", VEHICLE_KEYS)
     d = VehicleSettings()
-    mass = ck.number(v["mass_kg"], "vehicle.mass_kg", lo=0.0, unit=" kg") if "mass_kg" in v else d.mass_kg
+    profile_name, mass = _profile_and_mass(ck, node)
     floor = ck.number(v["floor_z_m"], "vehicle.floor_z_m", unit=" m") if "floor_z_m" in v else d.floor_z_m
     start = d.start
     if "start" in v:
@@ -412,4 +444,4 @@ def _vehicle(ck: Checker, node: Node, positions: tuple[Vec3, ...]) -> VehicleSet
             f"waypoint {low} (z = {positions[low][2]:g} m) is not above the floor",
             f"set vehicle.floor_z_m below {positions[low][2]:g} (e.g. {positions[low][2] - 1:g}) or raise the waypoint",
         )
-    return VehicleSettings(mass_kg=mass, start=start, floor_z_m=floor)  # type: ignore[arg-type]
+    return VehicleSettings(mass_kg=mass, start=start, floor_z_m=floor, profile=profile_name)  # type: ignore[arg-type]

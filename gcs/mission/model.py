@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from protocols.loco_room import DEFAULT_ANCHORS_W
-from protocols.thrust import DEFAULT_MASS_KG, G
+from protocols.thrust import DEFAULT_MASS_KG, G, ThrustCurve
+from protocols.vehicle_profiles import DEFAULT_PROFILE, get_profile
 
 Vec3 = tuple[float, float, float]
 ConstraintMode = Literal["certified", "sampled"]
@@ -53,6 +54,11 @@ class VehicleSettings:
     mass_kg: float = DEFAULT_MASS_KG  # kg, used by the thrust16 curve
     start: StartMode = "airborne"  # airborne at the first waypoint (the paper) or on the floor under it
     floor_z_m: float = 0.0  # m, world z of the floor under the flight (landing target; emulator's floor)
+    profile: str = DEFAULT_PROFILE  # vehicle profile the mission assumes (protocols/vehicle_profiles.py)
+
+    def thrust_curve(self) -> ThrustCurve:
+        """The thrust16 mapping of the profile for this mass (what the tracker sends)."""
+        return get_profile(self.profile).curve(self.mass_kg)
 
 
 @dataclass(frozen=True)

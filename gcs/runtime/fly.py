@@ -34,7 +34,6 @@ from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
 from protocols.loco_room import anchors_arg
-from protocols.thrust import ThrustCurve
 
 
 @dataclass(frozen=True)
@@ -209,6 +208,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
             start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
             extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}"),
             key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
+            vehicle=mission.vehicle.profile,  # the emulated vehicle is the mission's unless the URL says vehicle=
         ).with_url_options(spec.options, url)
         lockstep = sitl.mode == "lockstep"  # the URL's options override the program's (docs/links.md)
         if lockstep and sitl.step_ms != round(step_ms):
@@ -229,9 +229,10 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     write_plan(result, folder / "plan.json")
     if sitl is not None:
         sitl = dataclasses.replace(sitl, truth_log=str(folder / "truth.csv"))
-    flown = {"mission": mission.name, **mission_settings(mission, floor_z)}
+    flown = {"mission": mission.name, **mission_settings(mission, floor_z),
+             "sim_vehicle_profile": sitl.vehicle if sitl is not None else None}
     design = result.design
-    tracker = Tracker(design, ThrustCurve(mission.vehicle.mass_kg), yaw_rate_r=mission.yaw_rate_r)
+    tracker = Tracker(design, mission.vehicle.thrust_curve(), yaw_rate_r=mission.yaw_rate_r)
     reference = FlightReference(result.plan, mission.hover_s)
     profile = FlightProfile(reference, floor_start=start == "floor", floor_z_m=floor_z,
                             max_vertical_acc_m_s2=0.5 * design.U[2])

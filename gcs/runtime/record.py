@@ -25,7 +25,7 @@ def mission_settings(mission: Any, floor_z_m: float) -> dict[str, Any]:
     return {"eps_d_deg": math.degrees(mission.eps_d), "delta_g_m_s2": mission.delta_g_m_s2,
             "mass_kg": mission.vehicle.mass_kg, "yaw_rate_deg_s": math.degrees(mission.yaw_rate_r),
             "hover_s": mission.hover_s, "rate_hz": mission.rate_hz, "start": mission.vehicle.start,
-            "floor_z_m": floor_z_m}
+            "floor_z_m": floor_z_m, "vehicle_profile": mission.vehicle.profile}
 
 
 def _stats_ms(values: array, scale: float) -> dict[str, float | None]:
