@@ -7,7 +7,14 @@ As in FW kalman_core (the default estimator with the Loco deck):
   is integrated from the gyro, the specific force is rotated into the world and gravity removed;
   F couples the attitude error to the velocity through -R [f]x, which is how the ranges end up
   correcting roll and pitch (and, while accelerating, yaw);
-- process noise procNoiseAcc_xy = 0.5, procNoiseAcc_z = 1.0 [m/s^2], measNoiseGyro = 0.1 rad/s;
+- process noise procNoiseAcc_xy = 0.5, procNoiseAcc_z = 1.0 [m/s^2], measNoiseGyro = 0.1 rad/s, added
+  as the firmware does, on every 1 ms main-loop tick with dt = 1 ms (estimator_kalman.c about lines
+  258-259, kalman_core.c kalmanCoreAddProcessNoise about 613-625), not once per 10 ms prediction:
+  P_ii += (q dt^2)^2 (position), (q dt)^2 (velocity), (gyro dt)^2 (attitude). Nothing reads P between two
+  ticks but a prediction or a range update, so the ticks' noise is added in one go just before those
+  (n ticks x the 1 ms noise: the same sum, at 300 additions a second instead of 1000). After each addition
+  the covariance is bounded like the firmware's (elements above 100 set to 100, diagonal at least 1e-6):
+  the initial 100 m std in x, y (stdDevInitialPosition_xy) becomes 10 m at the first tick;
 - each TWR range: scalar update with h = (p - anchor) / |p - anchor|, innovation d - |p - anchor|,
   std 0.25 m; the attitude error is folded into the quaternion after each update (error reset).
 
@@ -21,9 +28,22 @@ import math
 
 import numpy as np
 
-from firmware_sim.params import EstimatorParams
+from firmware_sim.params import TICK_S, EstimatorParams
 
 _I3 = np.eye(3)
+MAX_COVARIANCE = 100.0  # bound of every covariance element (FW kalman_core.c MAX_COVARIANCE)
+MIN_COVARIANCE = 1e-6  # lower bound of the diagonal (FW kalman_core.c MIN_COVARIANCE)
+
+
+def process_noise_per_tick(params: EstimatorParams, dt: float) -> np.ndarray:
+    """Diagonal process noise of one main-loop tick of dt [s] (FW kalmanCoreAddProcessNoise; the
+    procNoiseVel, procNoisePos and procNoiseAtt terms are 0 by default)."""
+    qxy, qz = params.proc_noise_acc_xy, params.proc_noise_acc_z
+    qa = (params.meas_noise_gyro_rad_s * dt) ** 2
+    return np.array(
+        [(qxy * dt * dt) ** 2, (qxy * dt * dt) ** 2, (qz * dt * dt) ** 2,
+         (qxy * dt) ** 2, (qxy * dt) ** 2, (qz * dt) ** 2, qa, qa, qa]
+    )
 
 
 def _skew(x: float, y: float, z: float) -> np.ndarray:
@@ -76,25 +96,36 @@ class NavEkf:
         self.v = np.zeros(3)
         self.q = tuple(float(c) for c in q0_wxyz)
         self.P = np.diag(
-            [params.initial_pos_std_m**2] * 3
+            [params.initial_pos_std_m**2] * 2
+            + [params.initial_pos_z_std_m**2]
             + [params.initial_vel_std_m_s**2] * 3
             + [params.initial_att_std_rad**2] * 3
         )
         self.updates = 0
         self._F = np.eye(9)
         self._dt = -1.0
-        self._Q = np.zeros(9)
+        self.Q_tick = process_noise_per_tick(params, TICK_S)
+        self.noise_ticks = 0  # 1 ms ticks of process noise added so far
 
     def _set_dt(self, dt: float) -> None:
-        prm = self.params
-        qxy, qz = prm.proc_noise_acc_xy, prm.proc_noise_acc_z
-        qa = (prm.meas_noise_gyro_rad_s * dt) ** 2
-        self._Q = np.array(
-            [(qxy * dt * dt) ** 2, (qxy * dt * dt) ** 2, (qz * dt * dt) ** 2,
-             (qxy * dt) ** 2, (qxy * dt) ** 2, (qz * dt) ** 2, qa, qa, qa]
-        )
         self._F[0:3, 3:6] = np.eye(3) * dt
         self._dt = dt
+
+    def add_process_noise(self, n_ticks: int) -> None:
+        """The process noise of n_ticks 1 ms main-loop ticks (the firmware adds it every tick), then the bound."""
+        if n_ticks <= 0:
+            return
+        P = self.P
+        P.flat[::10] += n_ticks * self.Q_tick
+        np.minimum(P, MAX_COVARIANCE, out=P)
+        d = P.flat[::10]
+        if d.min() < MIN_COVARIANCE:
+            P.flat[::10] = np.maximum(d, MIN_COVARIANCE)
+        self.noise_ticks += n_ticks
+
+    def add_process_noise_until(self, tick: int) -> None:
+        """Catch the process noise up to main-loop tick ``tick`` (ticks counted from this filter's start)."""
+        self.add_process_noise(tick - self.noise_ticks)
 
     def predict(self, gyro_B: tuple[float, float, float], f_B: tuple[float, float, float], dt: float) -> None:
         """Propagate by dt [s] with mean body rates [rad/s] and mean specific force [m/s^2] over dt."""
@@ -116,7 +147,6 @@ class NavEkf:
         P = F @ self.P @ F.T
         P += P.T  # keep it symmetric (the range updates do not)
         P *= 0.5
-        P.flat[::10] += self._Q
         self.P = P
 
     def update_range(self, anchor_W: tuple[float, float, float], distance_m: float) -> None:

@@ -120,8 +120,9 @@ class EstimatorParams:
     proc_noise_acc_xy: float = 0.5  # m/s^2: process noise on horizontal acceleration
     proc_noise_acc_z: float = 1.0  # m/s^2: process noise on vertical acceleration
     accel_noise_std_m_s2: float = 0.05  # m/s^2: white noise on the simulated accelerometer
-    initial_pos_std_m: float = 1.0  # m: initial position std dev (FW stdDevInitialPosition_xy ~ 100 m; smaller
-    # here because the emulator starts the filter at the known start point, like a reset at the pad)
+    initial_pos_std_m: float = 100.0  # m: initial x, y position std dev (FW stdDevInitialPosition_xy); the
+    # covariance bound (100 m^2) makes it 10 m at the first tick, as in the firmware
+    initial_pos_z_std_m: float = 1.0  # m: initial z position std dev (FW stdDevInitialPosition_z)
     initial_vel_std_m_s: float = 0.01  # m/s: initial velocity std dev (FW stdDevInitialVelocity)
     initial_att_std_rad: float = 0.01  # rad: initial attitude error std dev (FW stdDevInitialAttitude_rollpitch)
     meas_noise_gyro_rad_s: float = 0.1  # rad/s: gyro noise the EKF assumes (FW measNoiseGyro_rollpitch)

@@ -7,11 +7,20 @@ Firmware units throughout: angles in deg, rates in deg/s, outputs in int16 "PWM 
 
 One call of ``controller_step`` is one run of the firmware controller at 500 Hz (dt = 2 ms):
 
-1. yaw-rate mode: yaw_desired += yaw_rate_setpoint * dt, wrapped to +-180 deg;
-2. attitude PIDs (deg -> deg/s): roll, pitch on (desired - measured); yaw on the wrapped error;
+1. yaw-rate mode: yaw_desired += yaw_rate_setpoint * dt in float32, as the firmware's float state does
+   (controller_pid.c), then capAngle: +-360 while outside [-180, 180];
+2. attitude PIDs (deg -> deg/s): roll, pitch on (desired - measured); yaw on the error wrapped once
+   into [-180, 180] (attitude_pid_controller.c), its derivative delta too;
 3. rate PIDs (deg/s -> PWM units), outputs saturated to +-32767 and truncated to int16;
 4. control.yaw = -yaw_rate_output; thrust passes through unchanged (no tilt compensation);
-5. zero thrust: all outputs 0, every PID reset, yaw_desired = measured yaw.
+5. zero thrust: all outputs 0, every PID reset, yaw_desired = measured yaw. The attitude PIDs' previous
+   measurement becomes the measured attitude, the rate PIDs' becomes 0 (attitude_pid_controller.c at
+   crazyflie-firmware 2a18fc29, about lines 188-190), so the first run after a restart has a D kick of
+   -kd * gyro / dt. The firmware resets on every 1 kHz tick whose latched thrust is 0, also on the odd
+   ticks where the PIDs do not run: ``controller_reset`` on those ticks too (firmware_sim/vehicle.py).
+
+Output for output against the firmware's own C code: tests/firmware_sim/test_fsim_golden.py replays
+tests/data/firmware-pid-golden.json (36 cases, 26,000 ticks).
 
 Each PID (pid.c): P on the error; I = ki * integral(error dt) with the integral clamped to +-i_limit;
 D = kd * (-(measured - previous measured) / dt), i.e. on the measurement (no derivative kick); the
@@ -20,9 +29,22 @@ D-term low-pass filters are off (stock). The functions return new state; nothing
 
 from __future__ import annotations
 
+import struct
 from typing import NamedTuple
 
+import numpy as np
+
 from firmware_sim.params import PID_DT_S, AxisGains, PidGains
+
+_F32 = struct.Struct("f")
+
+
+def f32(x: float) -> float:
+    """x rounded to the nearest IEEE single (the firmware's float)."""
+    return _F32.unpack(_F32.pack(x))[0]
+
+
+_DT_F32 = f32(PID_DT_S)  # 0.002f: ATTITUDE_UPDATE_DT
 
 
 class PidState(NamedTuple):
@@ -61,6 +83,30 @@ def wrap_deg(angle_deg: float) -> float:
     return (angle_deg + 180.0) % 360.0 - 180.0
 
 
+def cap_angle_deg(angle_deg: float) -> float:
+    """The firmware's capAngle: +-360 deg while outside [-180, 180] (180 and -180 both stay)."""
+    while angle_deg > 180.0:
+        angle_deg -= 360.0
+    while angle_deg < -180.0:
+        angle_deg += 360.0
+    return angle_deg
+
+
+def wrap_once_deg(angle_deg: float) -> float:
+    """Wrapped once into [-180, 180] (the yaw error and its derivative delta, attitude_pid_controller.c)."""
+    if angle_deg > 180.0:
+        return angle_deg - 360.0
+    if angle_deg < -180.0:
+        return angle_deg + 360.0
+    return angle_deg
+
+
+def yaw_setpoint_step(yaw_desired_deg: float, yaw_rate_deg_s: float, dt: float = PID_DT_S) -> float:
+    """yaw_desired + rate * dt in float32 (each operation rounded, no fused multiply-add), then capAngle."""
+    dt32 = _DT_F32 if dt == PID_DT_S else f32(dt)
+    return f32(cap_angle_deg(f32(f32(yaw_desired_deg) + f32(f32(yaw_rate_deg_s) * dt32))))
+
+
 def pid_update(
     g: AxisGains, s: PidState, desired: float, measured: float, dt: float = PID_DT_S, wrap: bool = False
 ) -> tuple[float, PidState]:
@@ -68,8 +114,8 @@ def pid_update(
     error = desired - measured
     delta = measured - s.prev_measured
     if wrap:
-        error = wrap_deg(error)
-        delta = wrap_deg(delta)
+        error = wrap_once_deg(error)
+        delta = wrap_once_deg(delta)
     integ = s.integ + error * dt
     lim = g.i_limit
     if integ > lim:
@@ -80,7 +126,63 @@ def pid_update(
     return out, PidState(integ, measured)
 
 
+_F = np.float32
+_F180 = _F(180.0)
+_F360 = _F(360.0)
+
+
+_GAINS32: dict[tuple[int, float], tuple] = {}  # (id(gains), dt) -> (gains, float32 values): a pure cache
+
+
+def _gains32(g: AxisGains, dt: float) -> tuple:
+    """(kp, ki, kd, i_limit, dt, kd == 0) of one PID as float32 scalars, cached by identity (the entry keeps
+    the gains object alive, so its id cannot be reused while cached)."""
+    hit = _GAINS32.get((id(g), dt))
+    if hit is not None and hit[0] is g:
+        return hit[1]
+    if len(_GAINS32) > 256:
+        _GAINS32.clear()
+    values = (_F(g.kp), _F(g.ki), _F(g.kd), _F(g.i_limit), _F(dt), g.kd == 0.0)
+    _GAINS32[(id(g), dt)] = (g, values)
+    return values
+
+
+def pid_update_f32(
+    g: AxisGains, s: PidState, desired: float, measured: float, dt: float = PID_DT_S, wrap: bool = False
+) -> tuple[float, PidState]:
+    """pid_update in the firmware's float32, operation by operation (pid.c: P, then D, then I; no FMA).
+
+    error = desired - measured (wrapped once for yaw); out = kp error; delta = -(measured - previous)
+    (wrapped once for yaw); out += kd (delta / dt); integ += error dt, clamped to +-i_limit; out += ki integ.
+    With kd = 0 the D term is +-0 and adding it changes nothing, so it is skipped (exactly the same result).
+    """
+    kp, ki, kd, lim, dt32, no_d = _gains32(g, dt)
+    m = _F(measured)
+    error = _F(desired) - m
+    if wrap:
+        if error > _F180:
+            error = error - _F360
+        elif error < -_F180:
+            error = error + _F360
+    out = kp * error
+    if not no_d:
+        delta = -(m - s.prev_measured)
+        if wrap:
+            if delta > _F180:
+                delta = delta - _F360
+            elif delta < -_F180:
+                delta = delta + _F360
+        out = out + kd * (delta / dt32)
+    integ = s.integ + error * dt32
+    if integ > lim:
+        integ = lim
+    elif integ < -lim:
+        integ = -lim
+    return out + ki * integ, PidState(integ, m)
+
+
 def _sat_int16(value: float, limit: float) -> int:
+    value = float(value)
     if value > limit:
         value = limit
     elif value < -limit:
@@ -88,17 +190,20 @@ def _sat_int16(value: float, limit: float) -> int:
     return int(value)  # C float -> int16 conversion truncates toward zero
 
 
-def controller_reset(roll_deg: float, pitch_deg: float, yaw_deg: float, gyro_deg_s: tuple) -> ControllerState:
-    """State after a reset at zero thrust: integrals 0, previous measurements = current, yaw_desired = yaw."""
-    gx, gy, gz = gyro_deg_s
+def controller_reset(
+    roll_deg: float, pitch_deg: float, yaw_deg: float, gyro_deg_s: tuple | None = None
+) -> ControllerState:
+    """State after a reset at zero thrust: integrals 0; the attitude PIDs' previous measurements = the
+    attitude, the rate PIDs' = 0 (the firmware's; gyro_deg_s is not used); yaw_desired = the yaw."""
+    del gyro_deg_s  # the firmware resets the rate PIDs to 0, not to the gyro
     return ControllerState(
         PidState(0.0, roll_deg),
         PidState(0.0, pitch_deg),
         PidState(0.0, yaw_deg),
-        PidState(0.0, gx),
-        PidState(0.0, -gy),
-        PidState(0.0, gz),
-        wrap_deg(yaw_deg),
+        PidState(0.0, 0.0),
+        PidState(0.0, 0.0),
+        PidState(0.0, 0.0),
+        f32(cap_angle_deg(yaw_deg)),
     )
 
 
@@ -122,14 +227,15 @@ def controller_step(
     roll_m, pitch_m, yaw_m = attitude_deg
     if thrust16 == 0:
         return controller_reset(roll_m, pitch_m, yaw_m, gyro_deg_s), ZERO_OUTPUT
-    yaw_des = wrap_deg(state.yaw_desired_deg + yaw_rate_sp_deg_s * dt)
-    roll_rate_des, s_roll = pid_update(gains.roll, state.roll, roll_sp_deg, roll_m, dt)
-    pitch_rate_des, s_pitch = pid_update(gains.pitch, state.pitch, pitch_sp_deg, pitch_m, dt)
-    yaw_rate_des, s_yaw = pid_update(gains.yaw, state.yaw, yaw_des, yaw_m, dt, wrap=True)
+    yaw_des = yaw_setpoint_step(state.yaw_desired_deg, yaw_rate_sp_deg_s, dt)
+    upd = pid_update_f32
+    roll_rate_des, s_roll = upd(gains.roll, state.roll, roll_sp_deg, roll_m, dt)
+    pitch_rate_des, s_pitch = upd(gains.pitch, state.pitch, pitch_sp_deg, pitch_m, dt)
+    yaw_rate_des, s_yaw = upd(gains.yaw, state.yaw, yaw_des, yaw_m, dt, wrap=True)
     gx, gy, gz = gyro_deg_s
-    u_roll, s_rr = pid_update(gains.roll_rate, state.roll_rate, roll_rate_des, gx, dt)
-    u_pitch, s_pr = pid_update(gains.pitch_rate, state.pitch_rate, pitch_rate_des, -gy, dt)
-    u_yaw, s_yr = pid_update(gains.yaw_rate, state.yaw_rate, yaw_rate_des, gz, dt)
+    u_roll, s_rr = upd(gains.roll_rate, state.roll_rate, roll_rate_des, gx, dt)
+    u_pitch, s_pr = upd(gains.pitch_rate, state.pitch_rate, pitch_rate_des, -gy, dt)
+    u_yaw, s_yr = upd(gains.yaw_rate, state.yaw_rate, yaw_rate_des, gz, dt)
     lim = gains.rate_output_limit
     out = ControlOutput(_sat_int16(u_roll, lim), _sat_int16(u_pitch, lim), -_sat_int16(u_yaw, lim), thrust16)
     return ControllerState(s_roll, s_pitch, s_yaw, s_rr, s_pr, s_yr, yaw_des), out

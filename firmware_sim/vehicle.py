@@ -111,6 +111,7 @@ class Vehicle:
             cfg.estimator, (b.px, b.py, b.pz), (b.qw, b.qx, b.qy, b.qz), cfg.loco.ekf_range_std_m,
             cfg.vehicle.gravity_m_s2,
         )
+        self._ekf_tick0 = self.tick  # main-loop tick at which this filter started (process noise counts from it)
         self._acc_sum = [0.0, 0.0, 0.0]
         self._gyro_sum = [0.0, 0.0, 0.0]
         for f, w in zip(self.gyro_f, (b.wx, b.wy, b.wz), strict=True):
@@ -204,10 +205,12 @@ class Vehicle:
             w_B = (gs[0] * k, gs[1] * k, gs[2] * k)
             s[0] = s[1] = s[2] = 0.0
             gs[0] = gs[1] = gs[2] = 0.0
+            self.ekf.add_process_noise_until(tick - self._ekf_tick0)  # the ticks before this one
             self.ekf.predict(w_B, f_B, n * TICK_S)
         if tick % self._range_every == 0:
             r = self.loco.measure(b.px, b.py, b.pz)
             if r is not None:
+                self.ekf.add_process_noise_until(tick - self._ekf_tick0 + 1)  # this tick's noise comes first
                 self.ekf.update_range(r.anchor_W, r.distance_m)
 
     def _noise3(self) -> tuple[float, float, float]:
@@ -256,6 +259,12 @@ class Vehicle:
                 )
                 self.control = out
                 self._power(out)
+            elif self.control.thrust == 0:  # the firmware resets on every tick whose latched thrust is 0
+                if perfect:
+                    att = quat_to_firmware_euler_deg(body.qw, body.qx, body.qy, body.qz)
+                else:
+                    att = quat_to_firmware_euler_deg(*ekf.q)
+                self.ctrl_state = controller_reset(*att)
             if tick % SUPERVISOR_EVERY_TICKS == 0:
                 commander.supervisor_tick(t_s, body.acc_B[2] / self.config.vehicle.gravity_m_s2)
             if self.held:

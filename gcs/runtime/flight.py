@@ -19,6 +19,7 @@ from gcs.errors import LinkError
 from gcs.flatness import angle_bound
 from gcs.link.budget import TELEMETRY_STREAMS, budget_problem
 from gcs.runtime.clock import Clock, Deadlines
+from gcs.runtime.estimate_wait import ConvergenceRule, EstimateConvergence
 from gcs.runtime.profile import FlightProfile, Move, move_duration
 from gcs.runtime.record import FlightFigures
 from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
@@ -61,6 +62,7 @@ class FlightOptions:
     timesync_period_s: float = 1.0
     link_period_s: float = 1.0  # LinkSample period
     connect_timeout_s: float = 10.0  # s to wait for the vehicle's first HEARTBEAT
+    estimate: ConvergenceRule = field(default_factory=ConvergenceRule)  # preflight wait for the estimate
 
 
 @dataclass
@@ -298,6 +300,10 @@ class FlightRunner:
             self._prime()
             self._deadlines = Deadlines(self.clock.now() + self.period_s, opt.rate_hz)
         start_ref = prof.sample(prof.t_start_s)
+        problem = self._await_estimate(t0)
+        if problem:
+            self.event(t0, "error", f"preflight failed: {problem}")
+            return self._end_motors_off(t0, f"preflight failed: {problem}", code=EXIT_FAILSAFE)
         t, why = self._unlock(t0, prof.t_start_s, start_ref)
         problem = self._budget_problem() if why == "stale" else None
         if problem:  # a radio too slow for the rates starves the telemetry: say so, not just "no telemetry"
@@ -321,6 +327,31 @@ class FlightRunner:
             t = self._land_now(t)
             return self._end_motors_off(t, "interrupted: landed", code=EXIT_INTERRUPTED)
         return self._end_motors_off(t, "completed", code=EXIT_COMPLETED)
+
+    def _await_estimate(self, t0: float) -> str | None:
+        """Before the timeline: zero-thrust setpoints until the vehicle's position estimate has converged
+        (gcs/runtime/estimate_wait.py: spread and drift over a window of LOCAL_POSITION_NED), at most
+        estimate.max_s; these ticks are not flight samples. None when converged, else the problem."""
+        rule = self.opt.estimate
+        if rule.max_s <= 0:
+            return None
+        conv = EstimateConvergence(rule, self.opt.rate_hz)
+        if self.opt.lockstep:  # the first tick has no state yet in lockstep: prime with one setpoint
+            self._send(0.0, 0.0, 0.0, 0.0, 0)
+            self.tick += 1
+        for k in range(max(1, round(rule.max_s * self.opt.rate_hz))):
+            if not self._wait_tick() or self._check_vehicle(t0) or self.interrupted():
+                return "no telemetry (or a vehicle problem) while waiting for the position estimate"
+            state = self.telemetry.state()
+            if state is not None and conv.push(state.p_W):
+                self.event(t0, "info", f"position estimate converged after {k / self.opt.rate_hz:.2f} s "
+                                       f"of zero-thrust setpoints: {conv.describe()}")
+                return None
+            self._send(0.0, 0.0, state.yaw if state else 0.0, 0.0, 0)
+            self.tick += 1
+            if self._deadlines is not None:
+                self._deadlines.next(self.clock.now())
+        return f"position estimate not converged within {rule.max_s:g} s ({conv.describe()}); check the Loco system"
 
     def _unlock(self, t0: float, t1: float, ref: RefSample) -> tuple[float, str | None]:
         self._unlock_positions: list[tuple[float, float, float]] = []

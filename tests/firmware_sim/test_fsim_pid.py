@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -32,8 +33,8 @@ def test_first_step_matches_hand_computation():
     assert out.pitch == 0
     assert out.yaw == 0
     assert out.thrust == 30000
-    assert math.isclose(s.roll.integ, 0.01)
-    assert math.isclose(s.roll_rate.integ, 0.06006)
+    assert math.isclose(s.roll.integ, 0.01, rel_tol=1e-6)  # float32, as the firmware
+    assert math.isclose(s.roll_rate.integ, 0.06006, rel_tol=1e-6)
 
 
 def test_derivative_on_measurement_has_no_setpoint_kick():
@@ -99,14 +100,16 @@ def test_yaw_rate_mode_integrates_and_wraps():
     s = ControllerState(yaw_desired_deg=170.0)
     for _ in range(100):  # 0.2 s at 100 deg/s = +20 deg
         s, _ = step(s, (0.0, 0.0, 100.0, 30000), att=(0.0, 0.0, 170.0))
-    assert math.isclose(s.yaw_desired_deg, -170.0, abs_tol=1e-9)
+    # float32 integration (controller_pid.c): 100 steps of 0.2 deg off by float32 rounding, not by 1e-9
+    assert math.isclose(s.yaw_desired_deg, -170.0, abs_tol=1e-3)
+    assert s.yaw_desired_deg == np.float32(s.yaw_desired_deg)
 
 
 def test_yaw_error_is_wrapped():
     # desired 179, measured -179: the short way is -2 deg (clockwise through 180), not +358.
     s = ControllerState(yaw=PidState(0.0, -179.0), yaw_desired_deg=179.0)
     s2, out = step(s, (0.0, 0.0, 0.0, 30000), att=(0.0, 0.0, -179.0))
-    assert math.isclose(s2.yaw.integ, -2.0 * 0.002)
+    assert math.isclose(s2.yaw.integ, -2.0 * 0.002, rel_tol=1e-6)
     # yaw rate desired = 6 * -2 + 1 * -0.004 = -12.004 deg/s; rate PID 120 * -12.004 + 16.7 * -0.024008 = -1440.88
     # -> int16 -1440; control.yaw = +1440 (clockwise torque, see test_signs_through_mixer)
     assert out.yaw == 1440
@@ -125,3 +128,17 @@ def test_signs_through_mixer_and_geometry():
     assert ty < 0  # legacy pitch nose up = negative rotation about body y (FLU)
     _, _, _, tz = wrench((0.0, 0.0, 30.0, 30000))
     assert tz > 0  # yaw rate CCW seen from above = positive about body z (up)
+
+
+def test_reset_sets_rate_pid_memory_to_zero_so_a_restart_kicks_on_the_gyro():
+    """Firmware (attitude_pid_controller.c at 2a18fc29): the rate PIDs' previous measurement is 0 after a
+    reset, so the first run after a restart has a D term of -kd * gyro / dt."""
+    s = controller_reset(0.0, 0.0, 0.0, (100.0, 0.0, 0.0))
+    assert s.roll_rate.prev_measured == 0.0
+    _, out = step(s, (0.0, 0.0, 0.0, 30000), gyro=(100.0, 0.0, 0.0))
+    # P = 250 * -100, I = 500 * -0.2, D = 2.5 * -100 / 0.002 = -125000: saturated at -32767
+    assert out.roll == -32767
+    _, out = step(s, (0.0, 0.0, 0.0, 30000), gyro=(1.0, 0.0, 0.0))
+    f = np.float32  # the firmware's float32: 0.002f makes the D term -1249.9999, so -1500.9999 truncates to -1500
+    expected = f(250) * f(-1.0) + f(2.5) * (f(-1.0) / f(0.002)) + f(500) * (f(-1.0) * f(0.002))
+    assert out.roll == int(expected) == -1500
