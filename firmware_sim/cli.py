@@ -156,8 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--range-noise-std", type=float, default=None, metavar="M",
                    help=f"Loco range noise std dev in metres (default {LocoParams().range_noise_std_m:g}; "
                         "the EKF always assumes 0.25 as the firmware does)")
-    p.add_argument("--tumble-check", choices=("on", "off"), default="off",
-                   help="the firmware's tumble lock (acc z < 0.5 g for 1 s while flying); default off")
+    p.add_argument("--tumble-check", choices=("on", "off"), default="on",
+                   help="the firmware's tumble check (acc z < 0.5 g for 1 s while flying -> Crashed); default on")
     p.add_argument("--truth-log", default=None, help="write ground truth CSV to this path as the flight goes")
     v = p.add_argument_group("vehicle profile and disturbances (docs/firmware_sim.md)")
     v.add_argument("--vehicle", choices=profile_names(), default="paper-2017",

@@ -5,14 +5,22 @@ Setpoint rules (FW crtp_commander_rpyt.c), applied to every attitude setpoint re
 - thrust lock: from boot the thrust is forced to 0 until one setpoint with thrust == 0 arrives;
 - roll, pitch are angles [deg] (pitch in the legacy sign, nose up positive); yaw is a rate [deg/s].
 
-Watchdog (FW commander.c / supervisor.c), only while flying (the last setpoint had thrust > 0):
-- no setpoint for more than 0.5 s -> level out: roll = pitch = 0, yaw rate = 0, thrust kept;
-  a new setpoint resumes normal flight;
-- no setpoint for more than 2.0 s -> motors off and Locked; every setpoint is ignored until reboot.
-  The supervisor decides this at 25 Hz (``supervisor_tick``), so the lock lands within 40 ms after 2 s.
-
-Tumble check (FW supervisor.c, optional here): while flying, a body-z accelerometer reading below
-0.5 g for 1 s (about 60 deg of tilt, or free fall) or below -0.2 g for 0.1 s locks the vehicle too.
+Supervisor (FW supervisor.c, supervisor_state_machine.c at crazyflie-firmware 2a18fc29), decided at
+25 Hz on condition bits, never on a timer alone:
+- "flying" (isFlying) = a motor command above idle (0 on CF2) seen by the supervisor within the last 2 s;
+  the state becomes FLYING when it is and leaves FLYING (landed) at the first supervisor tick where it is not;
+- watchdog warning: no setpoint for more than 0.5 s while FLYING -> LEVEL_OUT (roll = pitch = yaw rate =
+  0, thrust kept), entered and left at the 25 Hz supervisor ticks (so up to 40 ms late either way);
+- watchdog timeout: no setpoint for more than 2.0 s while FLYING or LEVEL_OUT -> motors off and LOCKED
+  until reboot. LEVEL_OUT has no way to "landed" (transitionsWarningLevelOut): after a zero-thrust setpoint
+  the vehicle is still FLYING for 2 s (the motors ran just before), so 0.5 s of silence make it level out
+  and 2 s lock it, as in the firmware;
+- tumble check (on by default, as in the firmware): body-z accelerometer below 0.5 g for more than 1 s, or
+  below -0.2 g for more than 0.1 s (a free fall, |a_x| + |a_y| + |a_z| < 0.1 g, resets the timers) ->
+  CRASHED: motors off, setpoints ignored. Crashed is recoverable: an arm request (MAVLink ARM_DISARM
+  param1 = 1) while the vehicle is upright (not tumbled) recovers it, with the thrust lock re-engaged
+  (project choice for the firmware's crash-recovery request). Note that a low-thrust descent (thrust
+  below half the weight for more than 1 s) also trips it, as on the real vehicle.
 
 Arming: the CF2 arms by itself at boot; a MAVLink disarm stops the motors until re-armed.
 """
@@ -32,6 +40,17 @@ class WatchdogStage(Enum):
     OK = "ok"
     LEVEL_OUT = "level_out"
     LOCKED = "locked"
+    CRASHED = "crashed"
+
+
+class SupervisorState(Enum):
+    """The supervisor's state (a subset of the firmware's: pre-flight states merged into READY)."""
+
+    READY = "ready"  # on the ground or not yet flying: may fly
+    FLYING = "flying"  # a motor above idle within the last 2 s
+    LEVEL_OUT = "level_out"  # flying, no setpoint for 0.5 s: levelled (WarningLevelOut)
+    LOCKED = "locked"  # watchdog timeout in flight: reboot required
+    CRASHED = "crashed"  # tumbled in flight: motors off until a crash recovery
 
 
 class Active(NamedTuple):
@@ -59,20 +78,32 @@ class Commander:
     def __init__(self, params: CommanderParams) -> None:
         self.params = params
         self.thrust_locked = True  # boot: thrust forced to 0 until a zero-thrust setpoint
-        self.locked = False  # supervisor Locked: reboot required
+        self.state = SupervisorState.READY
         self.armed = True  # CF2 arms automatically
+        self.level_out = False  # watchdog warning in flight, decided at 25 Hz
         self._sp = IDLE
         self._t_last: float | None = None  # s: sim time of the last accepted setpoint
+        self._t_thrust: float | None = None  # s: last supervisor tick that saw a motor above idle
         self.received = 0  # setpoints seen
-        self.ignored = 0  # setpoints ignored because Locked
-        self.tumbled = False  # the lock came from the tumble check
-        self._low_since: float | None = None  # s: since when acc z < tumble_acc_z_g
-        self._neg_since: float | None = None  # s: since when acc z < tumble_neg_acc_z_g
+        self.ignored = 0  # setpoints ignored because Locked or Crashed
+        self.tumbled = False  # the vehicle crashed by the tumble check (this boot)
+        self._tilt_since: float | None = None  # s: since when acc z < tumble_acc_z_g
+        self._upside_since: float | None = None  # s: since when acc z < tumble_neg_acc_z_g
+
+    @property
+    def locked(self) -> bool:
+        """Locked by the watchdog timeout: reboot required."""
+        return self.state is SupervisorState.LOCKED
+
+    @property
+    def crashed(self) -> bool:
+        """Crashed by the tumble check: motors off until a crash recovery."""
+        return self.state is SupervisorState.CRASHED
 
     def receive(self, sp: FirmwareSetpoint, t_s: float) -> None:
         """A setpoint arrives at sim time t_s."""
         self.received += 1
-        if self.locked:
+        if self.locked or self.crashed:
             self.ignored += 1
             return
         thrust = apply_thrust_rules(sp.thrust16, self.params)
@@ -84,44 +115,90 @@ class Commander:
         self._t_last = t_s
 
     def flying(self) -> bool:
-        """The last accepted setpoint asked for thrust."""
-        return self._sp.thrust16 > 0
+        """The supervisor's FLYING state (a motor above idle within the last 2 s), level-out included."""
+        return self.state is SupervisorState.FLYING or self.state is SupervisorState.LEVEL_OUT
 
     def stage(self, t_s: float) -> WatchdogStage:
-        """Watchdog stage at sim time t_s (LOCKED only once the supervisor has decided it)."""
+        """Watchdog stage at sim time t_s (as the 25 Hz supervisor last decided it)."""
+        del t_s  # decided at the supervisor's ticks, not on every call
         if self.locked:
             return WatchdogStage.LOCKED
-        if self._t_last is not None and self.flying() and t_s - self._t_last > self.params.level_out_after_s:
-            return WatchdogStage.LEVEL_OUT
-        return WatchdogStage.OK
+        if self.crashed:
+            return WatchdogStage.CRASHED
+        return WatchdogStage.LEVEL_OUT if self.level_out else WatchdogStage.OK
 
-    def supervisor_tick(self, t_s: float, acc_z_g: float = 1.0) -> None:
-        """The 25 Hz supervisor: lock after lock_after_s without a setpoint while flying (and the tumble check)."""
+    def _tumbled(self, t_s: float, acc_z_g: float, acc_abs_sum_g: float) -> bool:
+        """FW isTumbledCheck: tilted (acc z < 0.5 g) for > 1 s or upside down (< -0.2 g) for > 0.1 s."""
         p = self.params
-        if p.tumble_check and not self.locked:
-            flying = self.flying() and self.armed
-            self._low_since = (self._low_since if self._low_since is not None else t_s) if (
-                flying and acc_z_g < p.tumble_acc_z_g) else None
-            self._neg_since = (self._neg_since if self._neg_since is not None else t_s) if (
-                flying and acc_z_g < p.tumble_neg_acc_z_g) else None
-            if (self._low_since is not None and t_s - self._low_since >= p.tumble_time_s) or (
-                self._neg_since is not None and t_s - self._neg_since >= p.tumble_neg_time_s
-            ):
-                self.locked = self.tumbled = True
-                return
-        if (
-            not self.locked
-            and self._t_last is not None
-            and self.flying()
-            and t_s - self._t_last > self.params.lock_after_s
-        ):
-            self.locked = True
+        if acc_abs_sum_g < p.free_fall_acc_g:  # falling is fine: reset
+            self._tilt_since = self._upside_since = None
+        if acc_z_g < p.tumble_acc_z_g:
+            self._tilt_since = t_s if self._tilt_since is None else self._tilt_since
+            if t_s - self._tilt_since > p.tumble_time_s:
+                return True
+        else:
+            self._tilt_since = None
+        if acc_z_g < p.tumble_neg_acc_z_g:
+            self._upside_since = t_s if self._upside_since is None else self._upside_since
+            if t_s - self._upside_since > p.tumble_neg_time_s:
+                return True
+        else:
+            self._upside_since = None
+        return False
+
+    def supervisor_tick(
+        self, t_s: float, acc_z_g: float = 1.0, motors_on: bool | None = None, acc_abs_sum_g: float = 1.0
+    ) -> None:
+        """The 25 Hz supervisor: conditions (flying, watchdog warning/timeout, tumbled) -> state.
+
+        motors_on: a motor command above idle now (None: the active setpoint's thrust > 0, for callers
+        without motors)."""
+        p = self.params
+        if motors_on is None:
+            motors_on = self._sp.thrust16 > 0 and self.armed and not (self.locked or self.crashed)
+        if motors_on:
+            self._t_thrust = t_s
+        is_flying = self._t_thrust is not None and t_s - self._t_thrust < p.flying_debounce_s
+        age = t_s - self._t_last if self._t_last is not None else float("inf")
+        tumbled = p.tumble_check and self._tumbled(t_s, acc_z_g, acc_abs_sum_g)
+        timeout, warning = age > p.lock_after_s, age > p.level_out_after_s
+        st = self.state
+        if st is SupervisorState.FLYING:  # transitionsFlying, in the firmware's order of priority
+            if timeout:
+                st = SupervisorState.LOCKED
+            elif tumbled:
+                st = SupervisorState.CRASHED
+                self.tumbled = True
+            elif warning:
+                st = SupervisorState.LEVEL_OUT
+            elif not is_flying:
+                st = SupervisorState.READY
+        elif st is SupervisorState.LEVEL_OUT:  # transitionsWarningLevelOut: no way to "landed" from here
+            if timeout or tumbled:
+                st = SupervisorState.LOCKED
+                self.tumbled = tumbled
+            elif not warning:
+                st = SupervisorState.FLYING
+        elif st is SupervisorState.READY and is_flying:
+            st = SupervisorState.FLYING
+        self.state = st
+        self.level_out = st is SupervisorState.LEVEL_OUT
+
+    def request_arm(self, armed: bool, acc_z_g: float = 1.0) -> None:
+        """MAVLink arm / disarm; arming a crashed vehicle that is upright is the crash recovery."""
+        self.armed = armed
+        if armed and self.crashed and acc_z_g >= self.params.tumble_acc_z_g:
+            self.state = SupervisorState.READY
+            self.thrust_locked = True
+            self._sp = IDLE
+            self._tilt_since = self._upside_since = None
 
     def active(self, t_s: float) -> Active:
         """The setpoint for the controller at sim time t_s."""
-        if self.locked or not self.armed:
+        del t_s
+        if self.locked or self.crashed or not self.armed:
             return IDLE
         sp = self._sp
-        if self._t_last is not None and sp.thrust16 > 0 and t_s - self._t_last > self.params.level_out_after_s:
+        if self.level_out and sp.thrust16 > 0:
             return Active(0.0, 0.0, 0.0, sp.thrust16)
         return sp

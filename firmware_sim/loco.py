@@ -2,8 +2,12 @@
 
 The tag polls the anchors round-robin, one exchange every ``range_period_s``. Each range is the true
 distance plus Gaussian noise; with probability ``outlier_prob`` it is an outlier with a uniform positive
-bias (multipath / non-line-of-sight). Like FW lpsTwrTag.c, each anchor keeps its last 32 ranges and a
-new range more than 4 standard deviations from their mean is rejected before it reaches the EKF.
+bias (multipath / non-line-of-sight). Like FW lpsTwrTag.c (crazyflie-firmware 2a18fc29), each anchor keeps
+its last 32 ranges and a new range is passed to the EKF only if it is less than 4 sample standard deviations
+(N - 1, arm_std_f32) from their mean. The history starts as 32 zeros, so the gate works from the first
+range: the first two ranges of each anchor are rejected (mean and spread still near zero), then the gate
+is wide open and tightens as the zeros leave the history. Every range enters the history, accepted or not.
+The firmware supports up to 8 TWR anchors (deck Kconfig); the default room has 6 (the paper's).
 
 Random numbers come from the injected numpy Generator, drawn in fixed-size blocks so a seed gives the
 same sequence whatever the stepping pattern.
@@ -40,7 +44,9 @@ class LocoTag:
         self.rng = rng
         self.anchors = tuple(tuple(float(c) for c in a) for a in params.anchors)
         self.next_anchor = 0
-        self.history: list[deque] = [deque(maxlen=params.gate_history) for _ in self.anchors]
+        self.history: list[deque] = [  # FW: a static array, zeros at boot
+            deque([0.0] * params.gate_history, maxlen=params.gate_history) for _ in self.anchors
+        ]
         self._sum = [0.0] * len(self.anchors)  # running sum and sum of squares of each history
         self._sumsq = [0.0] * len(self.anchors)
         self._appends = [0] * len(self.anchors)
@@ -79,17 +85,15 @@ class LocoTag:
             self.outliers_injected += 1
         self.measured += 1
         hist = self.history[k]
-        accept = True
-        n = len(hist)
-        if n == hist.maxlen:
-            mean = self._sum[k] / n
-            var = max(0.0, self._sumsq[k] / n - mean * mean)
-            if abs(d - mean) > p.gate_sigmas * math.sqrt(var):
-                accept = False
-                self.rejected += 1
-            old = hist[0]
-            self._sum[k] -= old
-            self._sumsq[k] -= old * old
+        n = hist.maxlen
+        mean = self._sum[k] / n
+        var = max(0.0, (self._sumsq[k] - n * mean * mean) / (n - 1))
+        accept = abs(d - mean) < p.gate_sigmas * math.sqrt(var)
+        if not accept:
+            self.rejected += 1
+        old = hist[0]
+        self._sum[k] -= old
+        self._sumsq[k] -= old * old
         hist.append(d)
         self._sum[k] += d
         self._sumsq[k] += d * d

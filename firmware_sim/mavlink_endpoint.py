@@ -142,11 +142,11 @@ class Endpoint:
     def _send_heartbeat(self) -> None:
         v = self.vehicle
         stage = v.watchdog_stage()
-        armed = v.commander.armed and not v.commander.locked
+        armed = v.commander.armed and not v.commander.locked and not v.commander.crashed
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
         if armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        if stage is WatchdogStage.LOCKED:
+        if stage is WatchdogStage.LOCKED or stage is WatchdogStage.CRASHED:  # motors off, setpoints ignored
             status = mavlink.MAV_STATE_EMERGENCY
         elif stage is WatchdogStage.LEVEL_OUT:
             status = mavlink.MAV_STATE_CRITICAL

@@ -81,7 +81,9 @@ class CommanderParams:
     thrust_cap: int = 60000  # 16-bit: raw thrust above this is capped
     level_out_after_s: float = 0.5  # s: no setpoint while flying -> roll = pitch = yaw rate = 0, thrust kept
     lock_after_s: float = 2.0  # s: no setpoint while flying -> motors off, Locked until reboot
-    tumble_check: bool = False  # on in the stock FW; off by default here (see docs/firmware_sim.md)
+    tumble_check: bool = True  # on, as in the stock FW (a tumble in flight -> Crashed)
+    flying_debounce_s: float = 2.0  # s: "flying" = a motor above idle within this long (FW supervisor.c)
+    free_fall_acc_g: float = 0.1  # g: |a_x| + |a_y| + |a_z| below this is a free fall (resets the tumble timers)
     tumble_acc_z_g: float = 0.5  # g: body z specific force below this ...
     tumble_time_s: float = 1.0  # s: ... for this long while flying -> Locked (FW platform_defaults.h)
     tumble_neg_acc_z_g: float = -0.2  # g: upside down: below this ...

@@ -133,8 +133,8 @@ class Vehicle:
         self.commander.receive(sp, self.t_s)
 
     def set_armed(self, armed: bool) -> None:
-        """MAVLink arm / disarm."""
-        self.commander.armed = armed
+        """MAVLink arm / disarm (arming an upright crashed vehicle recovers it)."""
+        self.commander.request_arm(armed, self.body.acc_B[2] / self.config.vehicle.gravity_m_s2)
 
     def set_gains(self, gains: PidGains) -> None:
         """New PID gains (PARAM_SET)."""
@@ -266,7 +266,10 @@ class Vehicle:
                     att = quat_to_firmware_euler_deg(*ekf.q)
                 self.ctrl_state = controller_reset(*att)
             if tick % SUPERVISOR_EVERY_TICKS == 0:
-                commander.supervisor_tick(t_s, body.acc_B[2] / self.config.vehicle.gravity_m_s2)
+                ax, ay, az = body.acc_B
+                gi = 1.0 / self.config.vehicle.gravity_m_s2
+                commander.supervisor_tick(t_s, az * gi, max(self.motor_commands) > 0,
+                                          (abs(ax) + abs(ay) + abs(az)) * gi)
             if self.held:
                 if self.control.thrust > 0:
                     self.held = False

@@ -64,9 +64,9 @@ def test_watchdog_level_out_then_lock_then_reboot():
     v.step(440)  # 0.45 s after the last setpoint: still obeying it
     assert v.watchdog_stage() is WatchdogStage.OK
     assert euler_deg(v)[0] > 9.0
-    v.step(70)  # 0.52 s
+    v.step(110)  # 0.56 s: the 25 Hz supervisor (every 40 ms) has decided the level-out
     assert v.watchdog_stage() is WatchdogStage.LEVEL_OUT
-    v.step(600)  # 1.12 s: levelled, thrust kept
+    v.step(560)  # 1.12 s: levelled, thrust kept
     assert abs(euler_deg(v)[0]) < 1.0
     assert v.control.thrust == HOVER16
     assert min(v.motor_commands) > 30000
@@ -119,18 +119,75 @@ def test_disarm_stops_motors_and_arm_restores():
     assert min(v.motor_commands) > 30000
 
 
-def test_tumble_check_locks_after_1s_of_low_acceleration_only_when_enabled():
+def test_tumble_check_crashes_after_1s_of_low_acceleration_only_when_enabled():
     from firmware_sim.params import CommanderParams
 
+    assert CommanderParams().tumble_check  # on by default, as in the firmware
     for enabled in (False, True):
         v = hovering(z=20.0, commander=CommanderParams(tumble_check=enabled))
         fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 15000), 0.9)  # ~0.3 g: sinking, not yet 1 s
-        assert not v.commander.locked
+        assert not v.commander.crashed
         fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 15000), 0.2)
-        assert v.commander.locked is enabled
+        assert v.commander.crashed is enabled
         assert v.commander.tumbled is enabled
+        assert not v.commander.locked  # Crashed, not Locked
+    assert v.watchdog_stage() is WatchdogStage.CRASHED
     v = hovering(z=20.0, commander=CommanderParams(tumble_check=True))
     for _ in range(10):  # short low-thrust bursts of 0.5 s reset the timer
         fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 15000), 0.5)
         fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 50000), 0.2)
+    assert not v.commander.crashed
+
+
+def test_crashed_vehicle_ignores_setpoints_and_recovers_upright_on_arm():
+    v = hovering(z=20.0)
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 15000), 1.2)
+    assert v.commander.crashed
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, HOVER16), 0.5)
+    assert v.control.thrust == 0
+    assert v.motor_commands == (0, 0, 0, 0)
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), 3.0)  # falls to the floor
+    assert v.truth.on_ground
+    v.set_armed(False)
+    v.set_armed(True)  # crash recovery: upright on the floor
+    assert not v.commander.crashed
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, HOVER16), 0.1)
+    assert v.control.thrust == 0  # the thrust lock is back
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), 0.01)
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 50000), 0.5)
+    assert v.truth.p_W[2] > 0.05
+
+
+def test_silence_after_a_zero_thrust_setpoint_still_locks_after_2s():
+    """FW supervisor: "flying" = a motor above idle within the last 2 s, and the watchdog timeout is checked
+    first, so stopping the motors and then going silent still locks."""
+    v = hovering()
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), 0.01)
+    assert v.commander.flying()  # motors off, but within the 2 s debounce
+    v.step(1900)
     assert not v.commander.locked
+    v.step(200)
+    assert v.commander.locked
+
+
+def test_streaming_zero_thrust_lands_without_locking():
+    v = hovering()
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), 2.5)
+    assert not v.commander.flying()
+    v.step(3000)
+    assert not v.commander.locked
+
+
+def test_level_out_is_decided_at_25_hz():
+    """A setpoint after the level-out has begun is obeyed from the next supervisor tick (<= 40 ms) on."""
+    v = hovering()
+    v.step(700)
+    assert v.watchdog_stage() is WatchdogStage.LEVEL_OUT
+    stages = []
+    for _ in range(50):
+        v.submit_setpoint(FirmwareSetpoint(5.0, 0.0, 0.0, HOVER16))
+        v.step(1)
+        stages.append(v.watchdog_stage())
+    first_ok = stages.index(WatchdogStage.OK)
+    assert 0 <= first_ok < 40
+    assert all(s is WatchdogStage.OK for s in stages[first_ok:])
