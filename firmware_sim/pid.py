@@ -103,8 +103,13 @@ def wrap_once_deg(angle_deg: float) -> float:
 
 def yaw_setpoint_step(yaw_desired_deg: float, yaw_rate_deg_s: float, dt: float = PID_DT_S) -> float:
     """yaw_desired + rate * dt in float32 (each operation rounded, no fused multiply-add), then capAngle."""
-    dt32 = _DT_F32 if dt == PID_DT_S else f32(dt)
-    return f32(cap_angle_deg(f32(f32(yaw_desired_deg) + f32(f32(yaw_rate_deg_s) * dt32))))
+    dt32 = np.float32(dt)
+    y = np.float32(yaw_desired_deg) + np.float32(yaw_rate_deg_s) * dt32
+    while y > 180.0:
+        y = y - np.float32(360.0)
+    while y < -180.0:
+        y = y + np.float32(360.0)
+    return float(y)
 
 
 def pid_update(
@@ -156,7 +161,11 @@ def pid_update_f32(
     (wrapped once for yaw); out += kd (delta / dt); integ += error dt, clamped to +-i_limit; out += ki integ.
     With kd = 0 the D term is +-0 and adding it changes nothing, so it is skipped (exactly the same result).
     """
-    kp, ki, kd, lim, dt32, no_d = _gains32(g, dt)
+    return _pid32(_gains32(g, dt), s, desired, measured, wrap)
+
+
+def _pid32(c: tuple, s: PidState, desired: float, measured: float, wrap: bool = False) -> tuple[float, PidState]:
+    kp, ki, kd, lim, dt32, no_d = c
     m = _F(measured)
     error = _F(desired) - m
     if wrap:
@@ -179,6 +188,21 @@ def pid_update_f32(
     elif integ < -lim:
         integ = -lim
     return out + ki * integ, PidState(integ, m)
+
+
+_CASCADE32: dict[tuple[int, float], tuple] = {}  # (id(gains), dt) -> (gains, six float32 tuples): a pure cache
+
+
+def _cascade32(gains: PidGains, dt: float) -> tuple:
+    hit = _CASCADE32.get((id(gains), dt))
+    if hit is not None and hit[0] is gains:
+        return hit[1]
+    if len(_CASCADE32) > 64:
+        _CASCADE32.clear()
+    values = tuple(_gains32(g, dt) for g in (gains.roll, gains.pitch, gains.yaw, gains.roll_rate, gains.pitch_rate,
+                                             gains.yaw_rate))
+    _CASCADE32[(id(gains), dt)] = (gains, values)
+    return values
 
 
 def _sat_int16(value: float, limit: float) -> int:
@@ -228,14 +252,14 @@ def controller_step(
     if thrust16 == 0:
         return controller_reset(roll_m, pitch_m, yaw_m, gyro_deg_s), ZERO_OUTPUT
     yaw_des = yaw_setpoint_step(state.yaw_desired_deg, yaw_rate_sp_deg_s, dt)
-    upd = pid_update_f32
-    roll_rate_des, s_roll = upd(gains.roll, state.roll, roll_sp_deg, roll_m, dt)
-    pitch_rate_des, s_pitch = upd(gains.pitch, state.pitch, pitch_sp_deg, pitch_m, dt)
-    yaw_rate_des, s_yaw = upd(gains.yaw, state.yaw, yaw_des, yaw_m, dt, wrap=True)
+    c_r, c_p, c_y, c_rr, c_pr, c_yr = _cascade32(gains, dt)
+    roll_rate_des, s_roll = _pid32(c_r, state.roll, roll_sp_deg, roll_m)
+    pitch_rate_des, s_pitch = _pid32(c_p, state.pitch, pitch_sp_deg, pitch_m)
+    yaw_rate_des, s_yaw = _pid32(c_y, state.yaw, yaw_des, yaw_m, True)
     gx, gy, gz = gyro_deg_s
-    u_roll, s_rr = upd(gains.roll_rate, state.roll_rate, roll_rate_des, gx, dt)
-    u_pitch, s_pr = upd(gains.pitch_rate, state.pitch_rate, pitch_rate_des, -gy, dt)
-    u_yaw, s_yr = upd(gains.yaw_rate, state.yaw_rate, yaw_rate_des, gz, dt)
+    u_roll, s_rr = _pid32(c_rr, state.roll_rate, roll_rate_des, gx)
+    u_pitch, s_pr = _pid32(c_pr, state.pitch_rate, pitch_rate_des, -gy)
+    u_yaw, s_yr = _pid32(c_yr, state.yaw_rate, yaw_rate_des, gz)
     lim = gains.rate_output_limit
     out = ControlOutput(_sat_int16(u_roll, lim), _sat_int16(u_pitch, lim), -_sat_int16(u_yaw, lim), thrust16)
     return ControllerState(s_roll, s_pitch, s_yaw, s_rr, s_pr, s_yr, yaw_des), out
