@@ -187,10 +187,17 @@ def test_sys_status_reports_the_lipo_over_udp():
         c.step(thrust16=0)
         h = get_profile("cf21plus").curve().hover_thrust16
         status = None
-        for _ in range(120):
+        for _ in range(120):  # 1.2 s of lockstep steps: SYS_STATUS at 2 Hz of simulated time
             c.setpoint(thrust16=h)
-            m = c.wait(("SYS_STATUS",), 0.2)
-            status = m or status
+            while True:  # this step's telemetry; the last step's SYS_STATUS comes in between
+                m = c.recv(2.0)
+                assert m is not None, "no telemetry after a lockstep setpoint"
+                if m.get_type() == "SYS_STATUS":
+                    status = m
+                if m.get_type() == "LOCAL_POSITION_NED":
+                    break
+        for m in c.drain(0.2):
+            status = m if m.get_type() == "SYS_STATUS" else status
         assert status is not None
         ocv = open_circuit_voltage_v(0.5)
         assert 1.5 < status.current_battery / 100 < 2.5  # cA: a hover draws about 2 A

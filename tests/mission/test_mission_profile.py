@@ -59,3 +59,14 @@ def test_unknown_profile_names_the_choices():
     assert "vehicle.profile = cf3" in msg
     assert "cf21plus" in msg
     assert "paper-2017" in msg
+
+
+def test_the_shipped_cf21plus_mission_is_the_paper_for_that_vehicle():
+    root = Path(__file__).resolve().parents[2] / "missions"
+    plus = parse_mission((root / "paper-cf21plus.yaml").read_text(encoding="utf-8"), "paper-cf21plus.yaml")
+    paper = parse_mission(PAPER_TEXT, "paper.yaml")
+    assert plus.vehicle.profile == "cf21plus"
+    assert plus.thrust_limit_m_s2 == pytest.approx(4 * 0.12 / 0.0318)
+    assert plus.waypoints_W == paper.waypoints_W
+    assert plus.gains == paper.gains
+    assert plus.eps_d == paper.eps_d
