@@ -213,3 +213,48 @@ def test_ideal_battery_reports_unknown_current():
     assert v.battery.voltage_v == 3.9
     assert v.battery.remaining_pct() == -1
     assert math.isfinite(v.battery.current_a)
+
+
+def test_ground_effect_lifts_a_vehicle_near_the_floor_only():
+    """Cheeseman-Bennett: 1 / (1 - (R / 4 z)^2) at height z, held at z >= R: x1.067 at most."""
+    h = get_profile("paper-2017").curve().hover_thrust16
+    rise = {}
+    for on in (False, True):
+        vp = with_options(vehicle_params("paper-2017"), ground_effect=on)
+        v = Vehicle(SimConfig(vehicle=vp, sensing="perfect", start="airborne", start_position_m=(0.0, 0.0, 0.03)),
+                    np.random.default_rng(0))
+        v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
+        v.step(10)
+        assert v._ground_effect_gain() == pytest.approx(1.0 / (1.0 - (0.0234 / 0.12) ** 2))
+        fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, h), 0.3)
+        rise[on] = v.truth.p_W[2] - 0.03
+    assert abs(rise[False]) < 0.002
+    assert rise[True] > 0.01  # 1.5 cm in 0.3 s: the gain falls as it climbs
+    v.body.pz = 2.0
+    assert v._ground_effect_gain() == pytest.approx(1.0, abs=1e-4)
+
+
+def test_motor_spread_is_absorbed_by_the_attitude_loop_integrators():
+    vp = with_options(vehicle_params("paper-2017"), motor_gains=(1.04, 1.0, 1.0, 1.0))  # M1 (front right) strong
+    v = Vehicle(SimConfig(vehicle=vp, sensing="perfect", start="airborne", start_position_m=(0.0, 0.0, 10.0)),
+                np.random.default_rng(0))
+    v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
+    v.step(10)
+    h = get_profile("paper-2017").curve().hover_thrust16
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, h), 6.0)
+    from fsim_helpers import euler_deg
+
+    roll, pitch, _ = euler_deg(v)
+    assert abs(roll) < 0.5
+    assert abs(pitch) < 0.5
+    assert v.motor_commands[0] < v.motor_commands[2]  # the strong motor is commanded less than its opposite
+
+
+def test_gust_force_follows_its_sine():
+    d = DisturbanceParams(gust_W_n=(0.002, 0.0, 0.0), gust_period_s=1.0)
+    v = _with(_airborne("paper-2017"), disturbance=d)
+    v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
+    v.step(10)
+    v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, get_profile("paper-2017").curve().hover_thrust16))
+    v.step(241)  # released from the airborne hold at the first thrust; the force is set every 10 ms
+    assert v.body.fx_ext == pytest.approx(0.002 * math.sin(2 * math.pi * 0.25), rel=1e-6)
