@@ -212,6 +212,7 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     p_W = v_W = nan3
     vehicle_t = math.nan
     ticks: list[TickSample] = []
+    wait = int(summary.get("estimate_wait_ticks") or 0)  # setpoints before the timeline (docs/flight-record.md)
     ts0: int | None = None
     phase_i = -1
     for ts, msg in read_tlog(flight_dir / "flight.tlog"):
@@ -223,7 +224,9 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
         elif mid == MSG_LOCAL_POSITION_NED:
             p_W, v_W = world_state_from_local_position_ned(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
         elif mid == MSG_SET_ATTITUDE_TARGET:
-            k = round(msg.time_boot_ms * rate / 1000.0)  # gcs fly stamps setpoints with tick * period
+            k = round(msg.time_boot_ms * rate / 1000.0) - wait  # gcs fly stamps setpoints with tick * period
+            if k < 0:
+                continue  # sent while the preflight waited for a converged estimate, before the timeline
             t = t_first + k / rate
             ts0 = ts - round(k / rate * 1e6) if ts0 is None else ts0
             while phase_i + 1 < len(phases) and phases[phase_i + 1][0] <= t + 1e-9:

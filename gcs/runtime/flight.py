@@ -111,6 +111,7 @@ class FlightRunner:
         self._awaiting_reply = False  # lockstep: a setpoint went out and its telemetry reply has not come
         self._deadlines: Deadlines | None = None
         self._time_ms0 = 0
+        self.estimate_wait_ticks = 0  # setpoints sent while waiting for the estimate, before the timeline
         self._last_progress = -math.inf
         self.vehicle_problem: str | None = None  # restarted / rebooted / locked: why the flight was aborted
         self._hb_seen = 0  # vehicle HEARTBEATs already judged
@@ -346,6 +347,11 @@ class FlightRunner:
             if state is not None and conv.push(state.p_W):
                 self.event(t0, "info", f"position estimate converged after {k / self.opt.rate_hz:.2f} s "
                                        f"of zero-thrust setpoints: {conv.describe()}")
+                # The timeline's ticks count from 0 again; their setpoints' time_boot_ms keep growing (the
+                # wait's setpoints come first): a replay skips estimate_wait_ticks setpoints (summary.json).
+                self.estimate_wait_ticks = self.tick
+                self._time_ms0 += round(self.tick * self.period_s * 1000.0)
+                self.tick = 0
                 return None
             self._send(0.0, 0.0, state.yaw if state else 0.0, 0.0, 0)
             self.tick += 1

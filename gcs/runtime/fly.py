@@ -351,4 +351,5 @@ def _summary(flown: dict[str, Any], url: str, lockstep: bool, sitl: Any, with_tr
     }
     data["design"] = {"eps_c_deg": math.degrees(result.design.eps_c), "U_m_s2": list(result.design.U)}
     data["settings"] = {k: v for k, v in flown.items() if k != "mission"}
+    data["estimate_wait_ticks"] = runner.estimate_wait_ticks if runner is not None else None
     return data

@@ -58,8 +58,11 @@ def test_lockstep_flight_rrd_has_every_entity_with_the_expected_rows(lockstep_fl
     f = lockstep_flight
     assert f["code"] == 0
     n_ticks = sum(1 for m in f["received"] if m.kind == "tick")
-    # the loop's setpoints without a TickSample: 1 lockstep priming + 20 motors-off (0.2 s at 100 Hz)
-    assert _setpoints(f["folder"]) - n_ticks == 21
+    # the loop's setpoints without a TickSample: 1 lockstep priming + 20 motors-off (0.2 s at 100 Hz), and
+    # those of the preflight wait for a converged estimate (summary.json estimate_wait_ticks)
+    wait = json.loads((f["folder"] / "summary.json").read_text())["estimate_wait_ticks"]
+    assert wait >= 50  # one 0.5 s window at 100 Hz, at least
+    assert _setpoints(f["folder"]) - n_ticks == 21 + wait
     events = [json.loads(x) for x in (f["folder"] / "events.jsonl").read_text().splitlines()]
     n_links = sum(1 for m in f["received"] if m.kind == "link")
     assert n_links >= 25  # one a second over a ~27 s flight
