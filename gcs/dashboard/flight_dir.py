@@ -207,6 +207,7 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     from gcs.types import VehicleState
     from protocols.frames import mavlink_euler_to_paper, quat_wxyz_to_euler_zyx
     from protocols.thrust import DEFAULT_MASS_KG, THRUST16_MAX, ThrustCurve
+    from protocols.vehicle_profiles import DEFAULT_PROFILE, get_profile
     from protocols.vehicle_telemetry import paper_state_from_attitude, world_state_from_local_position_ned
 
     flight_dir = Path(flight_dir)
@@ -233,7 +234,9 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     t_first = float(t_first)
     lockstep = summary.get("clock", summary.get("mode")) == "lockstep"
     design = _design(plan_json)
-    tracker = Tracker(design, ThrustCurve(float(summary.get("mass_kg", DEFAULT_MASS_KG))),
+    profile = get_profile(str(summary.get("vehicle_profile") or DEFAULT_PROFILE))  # older summaries: paper-2017
+    tracker = Tracker(design, ThrustCurve(float(summary.get("mass_kg", DEFAULT_MASS_KG)),
+                                          full_force_n=profile.full_force_n),
                       yaw_rate_r=math.radians(float(summary.get("yaw_rate_deg_s", 0.0))))
     ref = FlightReference(plan, float(summary.get("hover_s", 0.0)))
     if summary.get("floor_z_m") is not None:  # the whole profile gcs fly flew: take-off, plan, hover, landing
@@ -247,6 +250,7 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
     p_W = v_W = nan3
     vehicle_t = math.nan
     ticks: list[TickSample] = []
+    wait = int(summary.get("estimate_wait_ticks") or 0)  # setpoints before the timeline (docs/flight-record.md)
     ts0: int | None = None
     phase_i = -1
     for ts, msg in read_tlog(flight_dir / "flight.tlog"):
@@ -258,7 +262,9 @@ def load_flight_dir(flight_dir: Path, mission: Any = None) -> RecordedFlight:
         elif mid == MSG_LOCAL_POSITION_NED:
             p_W, v_W = world_state_from_local_position_ned(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
         elif mid == MSG_SET_ATTITUDE_TARGET:
-            k = round(msg.time_boot_ms * rate / 1000.0)  # gcs fly stamps setpoints with tick * period
+            k = round(msg.time_boot_ms * rate / 1000.0) - wait  # gcs fly stamps setpoints with tick * period
+            if k < 0:
+                continue  # sent while the preflight waited for a converged estimate, before the timeline
             t = t_first + k / rate
             ts0 = ts - round(k / rate * 1e6) if ts0 is None else ts0
             while phase_i + 1 < len(phases) and phases[phase_i + 1][0] <= t + 1e-9:

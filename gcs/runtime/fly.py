@@ -36,7 +36,6 @@ from gcs.runtime.private_folder import make_files_private, make_private_folder, 
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
 from protocols.loco_room import anchors_arg
-from protocols.thrust import ThrustCurve
 
 
 @dataclass(frozen=True)
@@ -239,6 +238,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
             start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
             extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}"),
             key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
+            vehicle=mission.vehicle.profile,  # the emulated vehicle is the mission's unless the URL says vehicle=
         ).with_url_options(spec.options, url)
         lockstep = sitl.mode == "lockstep"  # the URL's options override the program's (docs/links.md)
         if lockstep and sitl.step_ms != round(step_ms):
@@ -257,9 +257,10 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     write_plan(result, folder / "plan.json")
     if sitl is not None:
         sitl = dataclasses.replace(sitl, truth_log=str(folder / "truth.csv"))
-    flown = {"mission": mission.name, **mission_settings(mission, floor_z)}
+    flown = {"mission": mission.name, **mission_settings(mission, floor_z),
+             "sim_vehicle_profile": sitl.vehicle if sitl is not None else None}
     design = result.design
-    tracker = Tracker(design, ThrustCurve(mission.vehicle.mass_kg), yaw_rate_r=mission.yaw_rate_r)
+    tracker = Tracker(design, mission.vehicle.thrust_curve(), yaw_rate_r=mission.yaw_rate_r)
     reference = FlightReference(result.plan, mission.hover_s)
     profile = FlightProfile(reference, floor_start=start == "floor", floor_z_m=floor_z,
                             max_vertical_acc_m_s2=0.5 * design.U[2])
@@ -389,4 +390,5 @@ def _summary(flown: dict[str, Any], url: str, lockstep: bool, sitl: Any, with_tr
     }
     data["design"] = {"eps_c_deg": math.degrees(result.design.eps_c), "U_m_s2": list(result.design.U)}
     data["settings"] = {k: v for k, v in flown.items() if k != "mission"}
+    data["estimate_wait_ticks"] = runner.estimate_wait_ticks if runner is not None else None
     return data
