@@ -54,10 +54,11 @@ class AttitudeThrustCommand:
 
 
 def safe_command(
-    design: Design, curve: ThrustCurve, fault: str | None, yaw_rate_r: float = 0.0
+    design: Design, curve: ThrustCurve, fault: str | None, yaw_rate_r: float = 0.0, thrust_scale: float = 1.0
 ) -> AttitudeThrustCommand:
-    """Level attitude and hover thrust T = g (u = 0 in (35)), tagged with the fault reason."""
-    t16, clamped = curve.thrust16(design.g)
+    """Level attitude and hover thrust T = g (u = 0 in (35)), tagged with the fault reason; the 16-bit
+    value is the model's for T / thrust_scale (TS5, docs/equations.md)."""
+    t16, clamped = curve.thrust16(design.g / thrust_scale)
     return AttitudeThrustCommand(
         roll_r=0.0,
         pitch_r=0.0,
@@ -102,6 +103,23 @@ def check_design(design: Design) -> None:
         )
 
 
+def check_scale_bounds(design: Design, curve: ThrustCurve, s_min: float, s_max: float) -> None:
+    """Raise ValueError unless the thrust-scale bounds keep the proof (TS6, docs/equations.md): for every
+    estimate s in [s_min, s_max] the 16-bit value of T_r / s stays inside the curve's range for every T_r
+    the design allows (50), so the command is T_r / s exactly, never clamped."""
+    if not (_isfinite(s_min) and _isfinite(s_max) and 0.0 < s_min <= 1.0 <= s_max):
+        raise ValueError(f"thrust scale bounds [{s_min!r}, {s_max!r}] must be finite with 0 < s_min <= 1 <= s_max")
+    t_bound = min(thrust_from_acc(design.U[0], design.U[1], design.U[2] + design.g), design.thrust_limit_m_s2)
+    if t_bound / s_min > curve.t_max_m_s2:
+        raise ValueError(
+            f"thrust scale s_min = {s_min:g}: the thrust bound {t_bound:.4g} m/s^2 of (50) over s_min exceeds the "
+            f"curve's full thrust {curve.t_max_m_s2:.4g} m/s^2 (TS6); raise s_min or lower U"
+        )
+    if (design.g - design.U[2]) / s_max < curve.normalized_thrust(0.0):
+        raise ValueError(f"thrust scale s_max = {s_max:g}: the least thrust (g - U_z) / s_max is below the "
+                         "curve's idle thrust (TS6); lower s_max")
+
+
 @dataclass(frozen=True)
 class Tracker:
     """Saturated tracking controller, eqs. (35), (40)-(42), with the safe-command fallback.
@@ -113,18 +131,32 @@ class Tracker:
     design: Design
     curve: ThrustCurve = field(default_factory=ThrustCurve)
     yaw_rate_r: float = 0.0  # rad/s
+    scale_bounds: tuple[float, float] = (1.0, 1.0)  # [s_min, s_max] of a thrust-scale estimate (TS4-TS6)
 
     def __post_init__(self) -> None:
         check_design(self.design)
+        if self.scale_bounds != (1.0, 1.0):
+            check_scale_bounds(self.design, self.curve, *self.scale_bounds)
         if not _isfinite(self.yaw_rate_r):
             raise ValueError(f"yaw_rate_r = {self.yaw_rate_r!r} rad/s must be finite")
 
-    def safe(self, fault: str | None) -> AttitudeThrustCommand:
-        """The safe command of this tracker (level, hover thrust) with a fault code."""
-        return safe_command(self.design, self.curve, fault, self.yaw_rate_r)
+    def clip_scale(self, thrust_scale: float) -> float:
+        """The estimate the tracker uses: clipped to scale_bounds (TS4); 1 if not finite."""
+        lo, hi = self.scale_bounds
+        if not _isfinite(thrust_scale):
+            return 1.0
+        return lo if thrust_scale < lo else hi if thrust_scale > hi else thrust_scale
 
-    def command(self, ref: RefSample, state: VehicleState) -> AttitudeThrustCommand:
-        """Attitude/thrust command: law (40)-(41) per axis, then (35a)-(35c) with the measured yaw."""
+    def safe(self, fault: str | None, thrust_scale: float = 1.0) -> AttitudeThrustCommand:
+        """The safe command of this tracker (level, hover thrust) with a fault code."""
+        return safe_command(self.design, self.curve, fault, self.yaw_rate_r, self.clip_scale(thrust_scale))
+
+    def command(self, ref: RefSample, state: VehicleState, thrust_scale: float = 1.0) -> AttitudeThrustCommand:
+        """Attitude/thrust command: law (40)-(41) per axis, then (35a)-(35c) with the measured yaw; the 16-bit
+        value is the curve's for T_r / s with s the thrust-scale estimate clipped to scale_bounds (TS5)."""
+        return self._command(ref, state, self.clip_scale(thrust_scale))
+
+    def _command(self, ref: RefSample, state: VehicleState, s_hat: float) -> AttitudeThrustCommand:
         d = self.design
         px, py, pz = state.p_W
         vx, vy, vz = state.v_W
@@ -133,10 +165,10 @@ class Tracker:
             and _isfinite(vx) and _isfinite(vy) and _isfinite(vz)
             and _isfinite(state.roll) and _isfinite(state.pitch)
         ):
-            return self.safe(FAULT_STATE_NOT_FINITE)
+            return self.safe(FAULT_STATE_NOT_FINITE, s_hat)
         yaw = state.yaw
         if not _isfinite(yaw):
-            return self.safe(FAULT_YAW_NOT_FINITE)
+            return self.safe(FAULT_YAW_NOT_FINITE, s_hat)
         rx, ry, rz = ref.p_W
         rvx, rvy, rvz = ref.v_W
         ax, ay, az = ref.a_W
@@ -145,10 +177,10 @@ class Tracker:
             and _isfinite(rvx) and _isfinite(rvy) and _isfinite(rvz)
             and _isfinite(ax) and _isfinite(ay) and _isfinite(az)
         ):
-            return self.safe(FAULT_REFERENCE_NOT_FINITE)
+            return self.safe(FAULT_REFERENCE_NOT_FINITE, s_hat)
         Ux, Uy, Uz = d.U
         if not (abs(ax) < Ux and abs(ay) < Uy and abs(az) < Uz):
-            return self.safe(FAULT_REFERENCE_OUTSIDE_DESIGN)
+            return self.safe(FAULT_REFERENCE_OUTSIDE_DESIGN, s_hat)
         k1x, k1y, k1z = d.k1
         k2x, k2y, k2z = d.k2
         # e = q_ref - q may overflow to +-inf for huge finite values; nested_saturation handles it.
@@ -171,7 +203,7 @@ class Tracker:
         elif pitch < -eps_c:
             pitch = -eps_c
         t_r = min(t_r, d.thrust_limit_m_s2)
-        t16, clamped = self.curve.thrust16(t_r)
+        t16, clamped = self.curve.thrust16(t_r / s_hat if s_hat != 1.0 else t_r)  # (TS5)
         return AttitudeThrustCommand(
             roll, pitch, self.yaw_rate_r, t_r, t16, clamped,
             (ux_, uy_, uz_), (lx, ly, lz), (sx, sy, sz), None,
