@@ -68,7 +68,7 @@ SPLINE_KEYS = {"degree": False, "control_points": False, "constraint_mode": Fals
 TRACKER_KEYS = {"rate_hz": True, "eps_c_deg": False, "yaw_rate_deg_s": False, "gains": True}
 GAIN_AXES = {"x": True, "y": True, "z": True}
 GAIN_KEYS = {"k1": True, "k2": True}
-FLIGHT_KEYS = {"hover_s": True}
+FLIGHT_KEYS = {"hover_s": True, "max_position_error_m": False, "thrust_scale": False}
 VEHICLE_KEYS = {"mass_kg": False, "start": False, "floor_z_m": False}
 LINK_KEYS = {"url": False, "key_file": False}
 ROOM_KEYS = {"anchors_m": True}
@@ -87,6 +87,7 @@ HINTS = {
     "tracker.rate_hz": "rate_hz: 100 (Hz, in (0, 1000])",
     "tracker.gains": "gains: {x: {k1: 1, k2: 2}, y: {k1: 1, k2: 2}, z: {k1: 2, k2: 3}} (paper Table 2)",
     "flight.hover_s": "hover_s: 5 (seconds, >= 0)",
+    "flight.max_position_error_m": "max_position_error_m: 0.5 (metres, > 0)",
 }
 
 
@@ -147,6 +148,10 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
     tracker = _tracker(ck, top["tracker"], eps_d_deg=limits[0])
     flight = ck.mapping(top["flight"], "flight", FLIGHT_KEYS)
     hover_s = ck.number(flight["hover_s"], "flight.hover_s", lo=0.0, lo_open=False, unit=" s")
+    max_err = (ck.number(flight["max_position_error_m"], "flight.max_position_error_m", lo=0.0, hi=100.0, unit=" m")
+               if "max_position_error_m" in flight else Mission.max_position_error_m)
+    thrust_scale = (ck.string(flight["thrust_scale"], "flight.thrust_scale", ("estimate", "model"))
+                    if "thrust_scale" in flight else Mission.thrust_scale)
     vehicle = _vehicle(ck, top["vehicle"], positions) if "vehicle" in top else VehicleSettings()
     link = LinkSettings()
     if "link" in top:
@@ -170,6 +175,8 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
         spline=spline,
         rate_hz=rate_hz,
         hover_s=hover_s,
+        max_position_error_m=max_err,
+        thrust_scale=thrust_scale,
         yaw_rate_r=math.radians(yaw_rate_deg_s),
         vehicle=vehicle,
         link=link,

@@ -86,6 +86,8 @@ class Mission:
     spline: SplineSettings = field(default_factory=SplineSettings)
     rate_hz: float = 100.0  # Hz, tracker rate
     hover_s: float = 5.0  # s, hover at the last waypoint after the trajectory
+    max_position_error_m: float = 0.5  # m, tracking-error monitor: past it, an event and a controlled landing
+    thrust_scale: str = "estimate"  # estimate: online thrust-scale estimate (docs/flight.md) | model: trust the curve
     yaw_rate_r: float = 0.0  # rad/s, the yaw-rate input (the paper: 0)
     vehicle: VehicleSettings = field(default_factory=VehicleSettings)
     link: LinkSettings = field(default_factory=LinkSettings)

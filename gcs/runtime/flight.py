@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from gcs.control import thrust_scale as ts
 from gcs.control.tracker import AttitudeThrustCommand, Tracker
 from gcs.errors import LinkError
 from gcs.flatness import angle_bound
@@ -22,14 +23,20 @@ from gcs.runtime.clock import Clock, Deadlines
 from gcs.runtime.profile import FlightProfile, Move, move_duration
 from gcs.runtime.record import FlightFigures
 from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
+from gcs.runtime.touchdown import Hold, Still, TouchdownConfig, ground_contact, near_floor
 from gcs.runtime.vehicle_state import TelemetryState
 from gcs.types import RefSample, VehicleState
 from protocols.setpoint import encode_attitude_target
 
 EXIT_COMPLETED = 0
 EXIT_FAILSAFE = 4
+EXIT_TRACKING_ERROR = 5  # the tracking-error monitor tripped: landed under control
+EXIT_NO_TOUCHDOWN = 6  # the flight ended without a confirmed touchdown
 EXIT_INTERRUPTED = 130
-FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe")
+FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "touchdown", "descend")
+MONITORED_PHASES = ("takeoff", "settle", "track", "hover")  # the tracking-error monitor watches these
+SCALE_FED_PHASES = ("takeoff", "settle", "track", "hover", "land")  # never near touchdown: the floor pushes back
+AIRBORNE_HEIGHT_M = 0.2  # m above the floor: the thrust-scale estimate learns only above it (floor contact)
 REBOOT_CONFIRM_TICKS = 10  # ticks after a STANDBY HEARTBEAT before it counts as a reboot (a restart shows first)
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 3, 4, 5, 6
 
@@ -61,6 +68,8 @@ class FlightOptions:
     timesync_period_s: float = 1.0
     link_period_s: float = 1.0  # LinkSample period
     connect_timeout_s: float = 10.0  # s to wait for the vehicle's first HEARTBEAT
+    max_position_error_m: float | None = None  # m: tracking-error monitor (None: off)
+    touchdown: TouchdownConfig = field(default_factory=TouchdownConfig)
 
 
 @dataclass
@@ -88,6 +97,7 @@ class FlightRunner:
         interrupted: Callable[[], bool] = lambda: False,
         perf: Callable[[], float] = time.perf_counter,
         checkpoint: Callable[[float], None] | None = None,
+        scale_config: ts.ThrustScaleConfig | None = None,
     ) -> None:
         self.link = link
         self.profile = profile
@@ -117,6 +127,14 @@ class FlightRunner:
         self._standby_ticks = 0  # ticks since a STANDBY HEARTBEAT in flight
         self.measured_stream_hz: dict[str, float] = {}  # preflight: telemetry stream rates [Hz]
         self._window0 = (0, 0, 0.0)  # (frames_in, frames_lost, clock) when the telemetry window began
+        self.scale_config = scale_config  # None: trust the thrust curve (flight.thrust_scale: model)
+        self.scale: ts.ThrustScaleState | None = None
+        self.scale_valid_at_s: float | None = None  # flight time the estimate first became valid
+        self.scale_range: list[float] = []  # [min, max] of the estimate used while airborne
+        self._scale_in: tuple[float, float, float] | None = None  # (h, vehicle time, v_z) of the last command
+        self.monitor_trip: dict[str, float] | None = None  # the tracking-error monitor's trip, if any
+        self.landing: dict[str, Any] = {"touchdown_confirmed": None}  # how the landing ended (verdict)
+        self._land_stale = False
 
     # ---- events and sinks ---------------------------------------------------------------------
     def event(self, t_s: float, kind: str, message: str) -> None:
@@ -211,8 +229,10 @@ class FlightRunner:
         t_until: float,
         command: Callable[[float, VehicleState], tuple[str, RefSample, AttitudeThrustCommand]],
         stop_on_interrupt: bool = True,
+        stop: Callable[[TickSample], bool] | None = None,
     ) -> tuple[float, str | None]:
-        """Ticks on [t_from, t_until); returns (flight time reached, 'stale' | 'interrupted' | None)."""
+        """Ticks on [t_from, t_until); returns (flight time reached, 'stale' | 'interrupted' | 'vehicle' |
+        'tracking_error' (the monitor tripped) | 'stop' (stop(sample) said so after the tick) | None)."""
         t = t_from
         link_every = max(1, round(self.opt.link_period_s / self.period_s))
         while t < t_until - 1e-9:
@@ -226,9 +246,11 @@ class FlightRunner:
             if state is None:
                 return t, "stale"
             c0 = self.perf()
+            self._feed_scale(t, state)
             phase, ref, cmd = command(t, state)
             self._set_phase(t, phase)
             self._send(cmd.roll_r, cmd.pitch_r, state.yaw, cmd.yaw_rate_r, cmd.thrust16)
+            self._scale_input(phase, state, cmd)
             compute = self.perf() - c0
             jitter = 0.0
             if not self.opt.lockstep and self._deadlines is not None:
@@ -243,6 +265,7 @@ class FlightRunner:
                 thrust_m_s2=cmd.thrust_m_s2, thrust16=cmd.thrust16, u=cmd.u, lam=cmd.lam,
                 saturated=cmd.saturated, fault=cmd.fault, jitter_s=jitter, compute_s=compute,
                 thrust16_clamped=cmd.thrust16_clamped,
+                thrust_scale=self.scale.s if self.scale is not None else None,
             )
             if phase not in ("unlock", "motors_off"):
                 self.figures.add(sample)
@@ -256,7 +279,57 @@ class FlightRunner:
             if self._deadlines is not None:
                 self._deadlines.next(self.clock.now())
             t += self.period_s
+            if phase in MONITORED_PHASES and self._monitor(t - self.period_s, sample):
+                return t, "tracking_error"
+            if stop is not None and stop(sample):
+                return t, "stop"
         return t, None
+
+    # ---- thrust-scale estimate and tracking-error monitor ----------------------------------------
+    def thrust_scale(self) -> float:
+        """The estimate the tracker uses now (1 with the estimator off)."""
+        if self.scale is not None:
+            return self.scale.s
+        return self.scale_config.s0 if self.scale_config is not None else 1.0
+
+    def _scale_input(self, phase: str, state: VehicleState, cmd: AttitudeThrustCommand) -> None:
+        """Remember what the vehicle was told (h of (TS1)) if it is airborne and the command is a normal one."""
+        airborne = state.p_W[2] - self.opt.floor_z_m > AIRBORNE_HEIGHT_M
+        if (self.scale_config is None or phase not in SCALE_FED_PHASES or not airborne or cmd.fault is not None
+                or cmd.thrust16 <= 0 or cmd.thrust16_clamped):
+            self._scale_in = None
+            return
+        h = ts.vertical_specific_thrust(self.tracker.curve.normalized_thrust(cmd.thrust16), state.roll, state.pitch)
+        self._scale_in = (h, state.t_s, state.v_W[2])
+
+    def _feed_scale(self, t: float, state: VehicleState) -> None:
+        """One filter step (TS2)-(TS4) with the command of the previous tick and the velocity measured since."""
+        if self._scale_in is None or self.scale_config is None:
+            return
+        h, t_prev, vz_prev = self._scale_in
+        dt = state.t_s - t_prev
+        if not dt > 0.0:
+            return
+        if self.scale is None:
+            self.scale = ts.initial_state(self.scale_config, vz_prev)
+        self.scale = ts.step(self.scale_config, self.scale, h, dt, state.v_W[2], self.tracker.design.g)
+        s = self.scale.s
+        self.scale_range = [min(self.scale_range[0], s), max(self.scale_range[1], s)] if self.scale_range else [s, s]
+        if self.scale.valid and self.scale_valid_at_s is None:
+            self.scale_valid_at_s = t
+            self.event(t, "info", f"thrust scale estimate valid: {s:.4f} (std {self.scale.s_std:.4f})")
+
+    def _monitor(self, t: float, sample: TickSample) -> bool:
+        """True (once, with an event) when the position error passes flight.max_position_error_m."""
+        limit = self.opt.max_position_error_m
+        if limit is None or self.monitor_trip is not None:
+            return False
+        err = math.dist(sample.p_W, sample.p_ref_W)
+        if err <= limit:
+            return False
+        self.monitor_trip = {"t_s": t, "error_m": err, "limit_m": limit}
+        self.event(t, "failsafe", f"tracking error {err:.3f} m > flight.max_position_error_m {limit:g} m: landing")
+        return True
 
     def _report(self, t: float, phase: str, s: TickSample) -> None:
         if t - self._last_progress < 1.0:
@@ -280,7 +353,7 @@ class FlightRunner:
     def _track(self, profile: FlightProfile) -> Callable[..., Any]:
         def cmd(t: float, state: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
             ref = profile.sample(t)
-            return profile.phase(t), ref, self.tracker.command(ref, state)
+            return profile.phase(t), ref, self.tracker.command(ref, state, self.thrust_scale())
 
         return cmd
 
@@ -319,8 +392,101 @@ class FlightRunner:
             return self._failsafe(t)
         if why == "interrupted":
             t = self._land_now(t)
-            return self._end_motors_off(t, "interrupted: landed", code=EXIT_INTERRUPTED)
-        return self._end_motors_off(t, "completed", code=EXIT_COMPLETED)
+            return self._finish_landing(t, "interrupted: landed", EXIT_INTERRUPTED)
+        if why == "tracking_error":
+            trip = self.monitor_trip or {}
+            t = self._land_now(t, "tracking-error monitor: landing from where the vehicle is")
+            return self._finish_landing(
+                t, f"aborted: tracking error {trip.get('error_m', math.nan):.3f} m > flight.max_position_error_m "
+                   f"{trip.get('limit_m', math.nan):g} m at {trip.get('t_s', math.nan):.2f} s, landed",
+                EXIT_TRACKING_ERROR)
+        return self._finish_landing(t, "completed", EXIT_COMPLETED)
+
+    def _finish_landing(self, t: float, reason: str, code: int) -> Outcome:
+        """After a landing move: confirm touchdown (touchdown, then descend), then stop the motors.
+        An unconfirmed touchdown turns a completed flight into EXIT_NO_TOUCHDOWN and says so."""
+        if self._land_stale:
+            return self._end_motors_off(t, f"{reason.partition(':')[0]}: telemetry lost while landing, touchdown not "
+                                        "confirmed", code=EXIT_FAILSAFE if code == EXIT_COMPLETED else code)
+        t, why = self._touchdown(t)
+        if why == "vehicle":
+            return self._vehicle_abort(t)
+        if why == "stale":
+            self.landing["touchdown_confirmed"] = False
+            return self._failsafe(t)
+        if not self.landing.get("touchdown_confirmed"):
+            state = self.telemetry.state()
+            z = f"{state.p_W[2]:.2f}" if state else "unknown"
+            head = "landing" if reason == "completed" else reason
+            return self._end_motors_off(
+                t, f"{head}: touchdown not confirmed (estimate z = {z} m, floor {self.opt.floor_z_m:g} m)",
+                code=EXIT_NO_TOUCHDOWN if code == EXIT_COMPLETED else code)
+        return self._end_motors_off(t, reason, code=code)
+
+    def _touchdown(self, t: float) -> tuple[float, str | None]:
+        """Hold at the floor until touchdown is confirmed; past timeout_s, descend slowly (module touchdown)."""
+        cfg, floor = self.opt.touchdown, self.opt.floor_z_m
+        state = self.telemetry.state()
+        if state is None:
+            return t, "stale"
+        target = (state.p_W[0], state.p_W[1], floor - cfg.push_m)
+        g = self.tracker.design.g
+        held = Hold()
+
+        def hold_cmd(_t: float, st: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
+            ref = RefSample(target, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            return "touchdown", ref, self.tracker.command(ref, st, self.thrust_scale())
+
+        def confirmed(how: str, s: TickSample) -> bool:
+            self.landing = {"touchdown_confirmed": True, "how": how, "t_s": s.t_s, "z_m": s.p_W[2],
+                            "v_z_m_s": s.v_W[2], "height_above_floor_m": s.p_W[2] - floor,
+                            "thrust_r_m_s2": s.thrust_m_s2}
+            self.event(s.t_s, "info", f"touchdown confirmed ({how}) at z = {s.p_W[2]:.3f} m, "
+                       f"v_z = {s.v_W[2]:.3f} m/s, T_r = {s.thrust_m_s2:.2f} m/s^2")
+            return True
+
+        def stop_near(s: TickSample) -> bool:
+            nonlocal held
+            held = held.update(near_floor(s.p_W[2], s.v_W[2], floor, s.thrust_m_s2, g, cfg), s.vehicle_time_s)
+            return held.held_for(s.vehicle_time_s) >= cfg.hold_s and confirmed("estimate near the floor", s)
+
+        t, why = self._run_ticks(t, t + cfg.timeout_s, hold_cmd, stop_on_interrupt=False, stop=stop_near)
+        if why == "stop":
+            return t, None
+        if why is not None:
+            return t, why
+        state = self.telemetry.state()
+        if state is None:
+            return t, "stale"
+        z0, t1 = state.p_W[2], t
+        self.event(t, "warning", f"touchdown not confirmed within {cfg.timeout_s:g} s (estimate z = {z0:.2f} m): "
+                   f"descending at {cfg.descent_m_s:g} m/s")
+        contact = Still()
+
+        def descend_cmd(tt: float, st: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
+            ref = RefSample((target[0], target[1], z0 - cfg.descent_m_s * (tt - t1)), (0.0, 0.0, -cfg.descent_m_s),
+                            (0.0, 0.0, 0.0))
+            return "descend", ref, self.tracker.command(ref, st, self.thrust_scale())
+
+        def stop_descend(s: TickSample) -> bool:
+            nonlocal contact
+            if stop_near(s):
+                return True
+            contact = contact.update(ground_contact(s.p_W[2], s.v_W[2], s.p_ref_W[2], s.thrust_m_s2, g, floor, cfg),
+                                     s.vehicle_time_s, s.p_W[2], cfg.still_m)
+            return contact.held_for(s.vehicle_time_s) >= cfg.contact_hold_s and confirmed("ground contact", s)
+
+        limit = max(0.0, z0 - floor + cfg.contact_lag_m) / cfg.descent_m_s + cfg.limit_margin_s
+        t, why = self._run_ticks(t, t + limit, descend_cmd, stop_on_interrupt=False, stop=stop_descend)
+        if why == "stop":
+            return t, None
+        if why is None:
+            st = self.telemetry.state()
+            self.landing = {"touchdown_confirmed": False, "how": None, "t_s": t,
+                            "z_m": st.p_W[2] if st else None, "v_z_m_s": st.v_W[2] if st else None,
+                            "height_above_floor_m": st.p_W[2] - floor if st else None}
+            self.event(t, "error", f"touchdown not confirmed after {limit:.1f} s of slow descent: motors off")
+        return t, why
 
     def _unlock(self, t0: float, t1: float, ref: RefSample) -> tuple[float, str | None]:
         self._unlock_positions: list[tuple[float, float, float]] = []
@@ -394,7 +560,7 @@ class FlightRunner:
         state = self.telemetry.state()
         height = max(0.0, (state.p_W[2] if state else 1.0) - self.opt.floor_z_m)
         duration = math.sqrt(2.0 * height / self.opt.failsafe_descent_acc_m_s2) + 0.5
-        hover16 = self.tracker.curve.hover_thrust16
+        hover16 = self.tracker.curve.thrust16(self.tracker.design.g / self.tracker.clip_scale(self.thrust_scale()))[0]
         t16 = int(hover16 * self.opt.failsafe_thrust_fraction)
         ref = state and RefSample(state.p_W, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         t_end = t + duration
@@ -412,8 +578,8 @@ class FlightRunner:
                 t = self._land_now(t, f"telemetry back after about {gap:.2f} s: landing under control")
                 if self.vehicle_problem is not None:
                     return self._vehicle_abort(t)
-                return self._end_motors_off(t, f"failsafe: telemetry lost for about {gap:.2f} s, landed under control",
-                                            code=EXIT_FAILSAFE)
+                return self._finish_landing(t, f"failsafe: telemetry lost for about {gap:.2f} s, landed under control",
+                                            EXIT_FAILSAFE)
             self._send(0.0, 0.0, state.yaw if state else 0.0, 0.0, t16)
             self.tick += 1
             if self._deadlines is not None:
@@ -472,10 +638,11 @@ class FlightRunner:
 
         def cmd(tt: float, st: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
             ref = move.sample(tt)
-            return "land", ref, self.tracker.command(ref, st)
+            return "land", ref, self.tracker.command(ref, st, self.thrust_scale())
 
         t, why = self._run_ticks(t, t + dur, cmd, stop_on_interrupt=False)
         if why == "stale":
+            self._land_stale = True
             self.event(t, "failsafe", "telemetry lost while landing")
         return t
 

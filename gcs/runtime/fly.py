@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from gcs.control.reference import FlightReference
+from gcs.control.thrust_scale import ThrustScaleConfig
 from gcs.control.tracker import Tracker
 from gcs.errors import GcsError, LinkError, MissionError
 from gcs.mission import load_mission
@@ -33,6 +34,7 @@ from gcs.runtime.clock import Clock, LockstepClock, WallClock
 from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
+from gcs.runtime.verdict import console_line, verdict_sections
 from protocols.loco_room import anchors_arg
 from protocols.thrust import ThrustCurve
 
@@ -231,12 +233,20 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         sitl = dataclasses.replace(sitl, truth_log=str(folder / "truth.csv"))
     flown = {"mission": mission.name, **mission_settings(mission, floor_z)}
     design = result.design
-    tracker = Tracker(design, ThrustCurve(mission.vehicle.mass_kg), yaw_rate_r=mission.yaw_rate_r)
+    scale_config = ThrustScaleConfig() if getattr(mission, "thrust_scale", "estimate") == "estimate" else None
+    bounds = (scale_config.s_min, scale_config.s_max) if scale_config is not None else (1.0, 1.0)
+    try:
+        tracker = Tracker(design, ThrustCurve(mission.vehicle.mass_kg), yaw_rate_r=mission.yaw_rate_r,
+                          scale_bounds=bounds)
+    except ValueError as exc:
+        raise MissionError(f"{mission.source}: flight.thrust_scale = estimate: {exc}; or set flight.thrust_scale: "
+                           "model") from None
     reference = FlightReference(result.plan, mission.hover_s)
     profile = FlightProfile(reference, floor_start=start == "floor", floor_z_m=floor_z,
                             max_vertical_acc_m_s2=0.5 * design.U[2])
     options = FlightOptions(rate_hz=mission.rate_hz, lockstep=lockstep, start=start, floor_z_m=floor_z,
-                            connect_timeout_s=request.connect_timeout_s)
+                            connect_timeout_s=request.connect_timeout_s,
+                            max_position_error_m=getattr(mission, "max_position_error_m", None))
     figures = FlightFigures(period_s=1.0 / mission.rate_hz, iae_start_s=reference.t0_s, iae_end_s=reference.tf_s,
                             eps_c=design.eps_c, thrust_limit_m_s2=design.thrust_limit_m_s2, U=design.U)
     clock: Clock = LockstepClock() if lockstep else WallClock()
@@ -276,7 +286,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
 
         with sigint_flag() as interrupted:
             runner = FlightRunner(link, profile, tracker, clock, options, figures, sinks=sinks.sinks,
-                                  progress=progress, interrupted=interrupted, checkpoint=checkpoint)
+                                  progress=progress, interrupted=interrupted, checkpoint=checkpoint,
+                                  scale_config=scale_config)
             outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")
@@ -293,14 +304,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         summary["telemetry"] = {"sinks": sink_stats}
         _write_json(folder / "summary.json", summary)
         _write_events(folder, runner)
-    g = summary["guarantees"]
-    truth = summary.get("iae_truth")
-    progress(f"{outcome.reason}: IAE {summary['iae']:.4f} m s (estimate)"
-             + (f", {truth:.4f} m s (truth)" if truth is not None else "")
-             + f"; max |roll_r| {g['max_abs_roll_r_deg']:.3f} deg, max |pitch_r| {g['max_abs_pitch_r_deg']:.3f} deg"
-             f" (eps_c {g['eps_c_deg']:.3f}); max T_r {g['max_thrust_r_m_s2']:.3f} m/s^2"
-             f" (T_limit {g['thrust_limit_m_s2']:g})")
-    return outcome.exit_code
+    progress(console_line(summary))
+    return int(summary["exit_code"])
 
 
 def _summary(flown: dict[str, Any], url: str, lockstep: bool, sitl: Any, with_truth: bool, outcome: Outcome,
@@ -323,6 +328,7 @@ def _summary(flown: dict[str, Any], url: str, lockstep: bool, sitl: Any, with_tr
         "completed": outcome.exit_code == 0,
         **figures.summary(),
     }
+    data.update(verdict_sections(data, runner, with_truth))
     truth = folder / "truth.csv"
     data["iae_truth"] = None
     if with_truth and truth.exists() and figures.iae_ticks:

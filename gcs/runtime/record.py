@@ -97,6 +97,19 @@ class FlightFigures:
         self.compute.append(s.compute_s)
 
     def summary(self) -> dict[str, Any]:
+        out = self._summary()
+        if self.iae_ticks == 0:  # nothing was tracked: the error figures were not measured (null, never 0)
+            out["iae"] = None
+            out["errors_m"] = {q: {"max_abs": None, "rms": None} for q in "xyz"}
+            out["max_position_error_m"] = None
+        if self.ticks == 0:  # no flying tick: no command was bounded, so no bound was shown to hold
+            g = out["guarantees"]
+            for k in ("max_abs_roll_r_deg", "max_abs_pitch_r_deg", "max_thrust_r_m_s2", "max_abs_u_m_s2",
+                      "within_eps_c", "within_thrust_limit", "within_U"):
+                g[k] = None
+        return out
+
+    def _summary(self) -> dict[str, Any]:
         n = max(self.iae_ticks, 1)
         eps_c_deg = math.degrees(self.eps_c)
         return {

@@ -45,6 +45,7 @@ class TickSample:
     jitter_s: float  # actual send time minus deadline (0 in lockstep)
     compute_s: float  # time spent in reference + tracker + encode this tick
     thrust16_clamped: bool = False  # T_r fell outside the 16-bit range and was clamped
+    thrust_scale: float | None = None  # thrust-scale estimate the command used (None: not estimated)
 
 
 @dataclass(frozen=True, slots=True)

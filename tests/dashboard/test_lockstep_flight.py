@@ -78,7 +78,8 @@ def test_lockstep_flight_reaches_a_subscriber_in_order(lockstep_flight):
     assert f["pub"]["errors"] == 0
     assert [t.tick for t in ticks] == list(range(1, len(ticks) + 1))  # tick 0 is the priming setpoint
     phases = [m.value.message for m in f["received"] if m.kind == "event" and m.value.kind == "phase"]
-    assert phases == ["connect", "unlock", "takeoff", "settle", "track", "hover", "land", "motors_off", "done"]
+    assert phases == ["connect", "unlock", "takeoff", "settle", "track", "hover", "land", "touchdown", "motors_off",
+                      "done"]
     assert [m.kind for m in f["received"]].count("flight") == 1
 
 
@@ -99,7 +100,7 @@ def test_replay_of_the_lockstep_flight_matches_the_live_recording(lockstep_fligh
     from gcs.dashboard.report import iae_table
 
     assert iae_table(rec)[0].iae_m_s == pytest.approx(summary["iae"], rel=2e-3)
-    assert {s.phase for s in rec.ticks} == {"unlock", "takeoff", "settle", "track", "hover", "land"}
+    assert {s.phase for s in rec.ticks} == {"unlock", "takeoff", "settle", "track", "hover", "land", "touchdown"}
 
 
 def test_the_flight_folder_replays_its_whole_profile_without_the_mission_file(lockstep_flight):

@@ -126,7 +126,16 @@ def test_floor_start_takes_off_flies_lands_and_stops_the_motors(tmp_path):
     proc = run_fly("missions/floor-start.yaml", out, "--perfect-sensing")
     assert proc.returncode == 0, proc.stderr
     s = summary(out)
-    assert list(s["phases_s"]) == ["takeoff", "settle", "track", "hover", "land"]
+    assert list(s["phases_s"]) == ["takeoff", "settle", "track", "hover", "land", "touchdown"]
+    # The motors stop only once touchdown is confirmed on the estimate: near the floor, slow, held 0.5 s.
+    landing = s["landing"]
+    assert landing["touchdown_confirmed"] is True
+    assert landing["how"] == "estimate near the floor"
+    assert 0.0 <= landing["height_above_floor_m"] <= 0.10
+    assert abs(landing["v_z_m_s"]) <= 0.10
+    assert s["phases_s"]["touchdown"][1] - s["phases_s"]["touchdown"][0] >= 0.5 - 1e-9
+    assert s["completed"] is True
+    assert s["exit_reason"] == "completed"
     truth = np.loadtxt(out / "truth.csv", delimiter=",", skiprows=1)
     assert truth[0, 3] == 0.0  # on the floor at the start
     assert truth[:, 3].max() > 1.4  # flew (waypoints at 1.5 m)
