@@ -23,7 +23,7 @@ import struct
 from dataclasses import dataclass
 from typing import Any
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: the tick carries thrust_scale (docs/telemetry.md)
 KEY_ROOT = "flatgcs/v1"
 KEY_ALL = KEY_ROOT + "/**"
 KINDS = ("tick", "event", "link", "flight")
@@ -94,9 +94,10 @@ TICK_FIELDS: tuple[tuple[str, str], ...] = (
     ("flags", "B"),  # bits 0, 1, 2 = saturated x, y, z; bit 3 = thrust16_clamped
     ("phase", "12s"),
     ("fault", "32s"),  # empty = no fault
+    ("thrust_scale", "d"),  # thrust-scale estimate the command used; NaN = not estimated (version 2)
 )
 TICK_STRUCT = struct.Struct("<" + "".join(f for _, f in TICK_FIELDS))
-TICK_SIZE = TICK_STRUCT.size  # 319 bytes
+TICK_SIZE = TICK_STRUCT.size  # 327 bytes
 _PHASE_LEN = 12
 _FAULT_LEN = 32
 
@@ -130,6 +131,7 @@ class TickMessage:
     jitter_s: float
     compute_s: float
     thrust16_clamped: bool = False
+    thrust_scale: float | None = None  # None: not estimated (NaN on the wire)
 
 
 def _fixed_str(value: str, size: int, name: str) -> bytes:
@@ -140,7 +142,7 @@ def _fixed_str(value: str, size: int, name: str) -> bytes:
 
 
 def encode_tick(s: Any) -> bytes:
-    """TickSample (or TickMessage) -> the 316-byte tick payload. ValueError if a field does not fit."""
+    """TickSample (or TickMessage) -> the 327-byte tick payload. ValueError if a field does not fit."""
     sat = s.saturated
     bits = (1 if sat[0] else 0) | (2 if sat[1] else 0) | (4 if sat[2] else 0)
     if getattr(s, "thrust16_clamped", False):
@@ -151,6 +153,7 @@ def encode_tick(s: Any) -> bytes:
             *s.p_W, *s.v_W, s.roll, s.pitch, s.yaw, *s.p_ref_W, *s.v_ref_W, *s.a_ref_W, s.eps_ref,
             s.roll_r, s.pitch_r, s.yaw_rate_r, s.thrust_m_s2, *s.u, *s.lam, s.jitter_s, s.compute_s,
             s.thrust16, bits, _fixed_str(s.phase, _PHASE_LEN, "phase"), _fixed_str(s.fault or "", _FAULT_LEN, "fault"),
+            math.nan if (scale := getattr(s, "thrust_scale", None)) is None else scale,
         )
     except struct.error as exc:
         raise ValueError(f"tick {getattr(s, 'tick', '?')} does not fit the tick schema: {exc}") from None
@@ -191,6 +194,7 @@ def decode_tick(payload: bytes | bytearray | memoryview) -> TickMessage:
         roll_r=f[25], pitch_r=f[26], yaw_rate_r=f[27], thrust_m_s2=f[28], thrust16=f[37],
         u=f[29:32], lam=f[32:35], saturated=(bool(f[38] & 1), bool(f[38] & 2), bool(f[38] & 4)),
         fault=fault or None, jitter_s=f[35], compute_s=f[36], thrust16_clamped=bool(f[38] & 8),
+        thrust_scale=None if math.isnan(f[41]) else f[41],
     )
 
 

@@ -20,7 +20,7 @@ def default_blueprint(vehicle_id: str) -> Any:
     figures = rrb.Tabs(
         rrb.Vertical(view["reference_angles"], view["attitude"], name="Angles (fig. 5, 8)"),
         rrb.Vertical(view["position/x"], view["position/y"], view["position/z"], name="Position (fig. 7)"),
-        rrb.Vertical(view["thrust"], view["saturation"], name="Thrust (fig. 10)"),
+        rrb.Vertical(view["thrust"], view["thrust_scale"], view["saturation"], name="Thrust (fig. 10)"),
         rrb.Vertical(view["virtual_input/x"], view["virtual_input/y"], view["virtual_input/z"], name="u_q"),
         rrb.Vertical(view["error"], view["iae"], view["timing"], name="Error, IAE, jitter"),
         rrb.Vertical(

@@ -144,6 +144,11 @@ SERIES: tuple[Series, ...] = (
         ),
         (BLUE, RED, GREY, GREY, BLACK),
     ),
+    Series(
+        "thrust_scale", "Thrust-scale estimate s (1 = the thrust curve is right; docs/equations.md TS1-TS6)", "1",
+        (("s_hat", lambda s, _d, _f: _NAN if getattr(s, "thrust_scale", None) is None else s.thrust_scale),),
+        (ORANGE,),
+    ),
     _PX, _PY, _PZ, _VX, _VY, _VZ,
     Series(
         "error", "Position error ||xi_ref - xi||", "m",

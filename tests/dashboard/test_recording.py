@@ -20,7 +20,7 @@ def test_every_entity_has_the_expected_rows(live_rrd, flight):
     assert rows["/plots/cf1/attitude"] == 2001  # 2000 ticks + the static series names
     assert rows["/events/cf1"] == 4
     assert rows["/plots/cf1/link/counters"] == 21
-    assert len(series_entities("cf1")) == len(SERIES) == 13
+    assert len(series_entities("cf1")) == len(SERIES) == 14  # thrust_scale: docs/dashboards.md
 
 
 def test_values_and_timelines_read_back(live_rrd, flight):

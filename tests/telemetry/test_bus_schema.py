@@ -22,7 +22,7 @@ def _tick(**kw) -> TickSample:
         "v_ref_W": (0.1, 0.2, 0.3), "a_ref_W": (-0.1, 0.5, 0.2), "eps_ref": 0.05, "roll_r": 0.06,
         "pitch_r": -0.07, "yaw_rate_r": 0.0, "thrust_m_s2": 9.9, "thrust16": 41234, "u": (0.3, -0.7, 2.5),
         "lam": (0.4, 0.3, 1.0), "saturated": (True, False, True), "fault": None, "jitter_s": 1.5e-4,
-        "compute_s": 4.2e-5, "thrust16_clamped": True,
+        "compute_s": 4.2e-5, "thrust16_clamped": True, "thrust_scale": 0.9375,
     }
     base.update(kw)
     return TickSample(**base)
@@ -44,8 +44,8 @@ def test_keys_and_parse():
 def test_tick_round_trip_every_field():
     s = _tick()
     payload = bus.encode_tick(s)
-    assert len(payload) == bus.TICK_SIZE == 319
-    assert payload[:4] == b"FG\x01\x01"
+    assert len(payload) == bus.TICK_SIZE == 327
+    assert payload[:4] == b"FG\x02\x01"
     m = bus.decode_tick(payload)
     for f in dataclasses.fields(TickSample):
         assert getattr(m, f.name) == getattr(s, f.name), f.name
@@ -53,6 +53,8 @@ def test_tick_round_trip_every_field():
     m2 = bus.decode_tick(bus.encode_tick(_tick(fault="reference_outside_design", jitter_s=math.inf,
                                                roll=math.nan, thrust16_clamped=False, saturated=(False,) * 3)))
     assert m2.fault == "reference_outside_design"
+    assert m2.thrust_scale == 0.9375
+    assert bus.decode_tick(bus.encode_tick(_tick(thrust_scale=None))).thrust_scale is None  # not estimated
     assert m2.jitter_s == math.inf
     assert math.isnan(m2.roll)
     assert m2.saturated == (False, False, False)
@@ -84,7 +86,8 @@ def test_tick_encode_rejects_what_does_not_fit():
     (lambda b: b[:-1], "bytes"),
     (lambda b: b + b"\x00", "bytes"),
     (lambda b: b"XX" + b[2:], "magic"),
-    (lambda b: b[:2] + b"\x02" + b[3:], "version 2"),
+    (lambda b: b[:2] + b"\x01" + b[3:], "version 1"),  # the version before thrust_scale
+    (lambda b: b[:2] + b"\x03" + b[3:], "version 3"),
     (lambda b: b[:3] + b"\x07" + b[4:], "schema id 7"),
     (lambda b: b[:274] + b"\xf0" + b[275:], "flags"),
     (lambda b: b[:275] + b"\xff\xfe" + b[277:], "UTF-8"),
@@ -123,7 +126,7 @@ def test_event_link_round_trip_and_schema():
     e = FlightEvent(15.0, "phase", "hover")
     payload = bus.encode_event(e)
     d = json.loads(payload)
-    assert (d["schema"], d["version"]) == ("flatgcs.event", 1)
+    assert (d["schema"], d["version"]) == ("flatgcs.event", 2)
     assert bus.decode_event(payload) == bus.EventMessage(15.0, "phase", "hover")
     ln = LinkSample(3.0, 900, 300, 2, 1, None, 0.25, True)
     m = bus.decode_link(bus.encode_link(ln))
@@ -143,10 +146,11 @@ def test_flight_round_trip(flight):
     ("event", b"\xff\x00", "UTF-8 JSON"),
     ("event", b"[1, 2]", "not an object"),
     ("event", b'{"schema": "flatgcs.link", "version": 1}', "schema"),
-    ("event", b'{"schema": "flatgcs.event", "version": 2, "t_s": 0, "kind": "a", "message": "b"}', "version"),
-    ("event", b'{"schema": "flatgcs.event", "version": 1, "t_s": "x", "kind": "a", "message": "b"}', "t_s"),
-    ("link", b'{"schema": "flatgcs.link", "version": 1, "t_s": 0, "frames_in": 1.5, "signing": true}', "frames_in"),
-    ("flight", b'{"schema": "flatgcs.flight", "version": 1, "vehicle_id": "a/b"}', "vehicle"),
+    ("event", b'{"schema": "flatgcs.event", "version": 3, "t_s": 0, "kind": "a", "message": "b"}', "version"),
+    ("event", b'{"schema": "flatgcs.event", "version": 1, "t_s": 0, "kind": "a", "message": "b"}', "version"),
+    ("event", b'{"schema": "flatgcs.event", "version": 2, "t_s": "x", "kind": "a", "message": "b"}', "t_s"),
+    ("link", b'{"schema": "flatgcs.link", "version": 2, "t_s": 0, "frames_in": 1.5, "signing": true}', "frames_in"),
+    ("flight", b'{"schema": "flatgcs.flight", "version": 2, "vehicle_id": "a/b"}', "vehicle"),
 ])
 def test_json_garbage_is_a_value_error(kind, payload, match):
     with pytest.raises(bus.BusDecodeError, match=match):
