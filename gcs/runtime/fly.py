@@ -36,7 +36,6 @@ from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
 from gcs.runtime.verdict import console_line, verdict_sections
 from protocols.loco_room import anchors_arg
-from protocols.thrust import ThrustCurve
 
 
 @dataclass(frozen=True)
@@ -211,6 +210,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
             start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
             extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}"),
             key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
+            vehicle=mission.vehicle.profile,  # the emulated vehicle is the mission's unless the URL says vehicle=
         ).with_url_options(spec.options, url)
         lockstep = sitl.mode == "lockstep"  # the URL's options override the program's (docs/links.md)
         if lockstep and sitl.step_ms != round(step_ms):
@@ -231,12 +231,13 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     write_plan(result, folder / "plan.json")
     if sitl is not None:
         sitl = dataclasses.replace(sitl, truth_log=str(folder / "truth.csv"))
-    flown = {"mission": mission.name, **mission_settings(mission, floor_z)}
+    flown = {"mission": mission.name, **mission_settings(mission, floor_z),
+             "sim_vehicle_profile": sitl.vehicle if sitl is not None else None}
     design = result.design
     scale_config = ThrustScaleConfig() if getattr(mission, "thrust_scale", "estimate") == "estimate" else None
     bounds = (scale_config.s_min, scale_config.s_max) if scale_config is not None else (1.0, 1.0)
     try:
-        tracker = Tracker(design, ThrustCurve(mission.vehicle.mass_kg), yaw_rate_r=mission.yaw_rate_r,
+        tracker = Tracker(design, mission.vehicle.thrust_curve(), yaw_rate_r=mission.yaw_rate_r,
                           scale_bounds=bounds)
     except ValueError as exc:
         raise MissionError(f"{mission.source}: flight.thrust_scale = estimate: {exc}; or set flight.thrust_scale: "

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import statistics
 import sys
@@ -79,6 +80,10 @@ def _with_capture(capture: Capture) -> Any:
 def mission(tmp: Path, name: str, src: Path = PAPER, mass_kg: float = SIM_MASS, thrust_scale: str = "estimate",
             max_err: float = 0.5, extra_vehicle: str = "") -> Path:
     text = src.read_text().replace("mass_kg: 0.03166", f"mass_kg: {mass_kg}" + extra_vehicle)
+    if mass_kg > SIM_MASS:  # (4): T_limit no more than the curve's full thrust at that mass (U is the same: (48) is
+        # not active for the paper mission, its thrust bound is 11.2 m/s^2)
+        t_limit = math.floor(2018 * SIM_MASS / mass_kg) / 100
+        text = text.replace("thrust_limit_m_s2: 20.18", f"thrust_limit_m_s2: {t_limit}")
     hover = "\nflight:\n  hover_s: "
     i = text.index(hover)
     j = text.index("\n", i + len(hover))

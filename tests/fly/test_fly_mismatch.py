@@ -8,6 +8,7 @@ vehicle's thrust scale is s = 0.0285 / 0.03166 = 0.900. With 0.0348 (10 % heavy)
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -26,6 +27,8 @@ MASS = 0.03166  # kg, the emulator's vehicle
 def variant(tmp_path: Path, name: str, src: Path = PAPER, mass_kg: float = MASS, thrust_scale: str | None = None,
             max_err: float | None = None) -> str:
     text = src.read_text().replace("mass_kg: 0.03166", f"mass_kg: {mass_kg}")
+    if mass_kg > MASS:  # the curve of a heavier vehicle gives less than 20.18 m/s^2 at full command: (4) refuses it
+        text = text.replace("thrust_limit_m_s2: 20.18", f"thrust_limit_m_s2: {math.floor(2018 * MASS / mass_kg) / 100}")
     extra = "".join([f"\n  thrust_scale: {thrust_scale}" if thrust_scale else "",
                      f"\n  max_position_error_m: {max_err}" if max_err is not None else ""])
     text = text.replace("\nflight:\n  hover_s: 5", "\nflight:\n  hover_s: 5" + extra, 1)
