@@ -17,6 +17,12 @@ here the velocity is the measurement, so no differentiated noise enters). The st
 estimate inside those bounds (Tracker.check_scale_bounds). "valid" once the standard deviation of s has
 stayed below valid_std for valid_hold_s; "invalid" at once when it rises above.
 
+Take-off ramp (TS7): on the floor nothing moves, so (TS2)-(TS3) learn nothing, and a vehicle weaker than
+the model may not lift at all (the nested saturation (40) asks for at most lambda_z / 2 at zero velocity
+error). While the vehicle rests on the floor and the tracker asks it up, s decreases at ramp_per_s (the
+thrust sent rises) down to s_min, with its variance reset to the prior's so that (TS2)-(TS3) take over
+from lift-off. The ramp stays inside [s_min, s_max], so (TS5)-(TS6) hold during it.
+
 Pure: a frozen state and a step function, no I/O, no clock.
 """
 
@@ -43,6 +49,7 @@ class ThrustScaleConfig:
     var_max: float = 0.04  # clamp of the variance of s: std 0.2
     valid_std: float = 0.02  # std of s below which the estimate counts as converged
     valid_hold_s: float = 0.5  # s the std must stay below valid_std before "valid"
+    ramp_per_s: float = 0.1  # take-off ramp (TS7): decrease of s per second while held on the floor
 
     def __post_init__(self) -> None:
         vals = (self.s_min, self.s_max, self.s0, self.s0_std, self.accel_noise_std_m_s2, self.scale_walk_std_per_s,
@@ -120,3 +127,12 @@ def step(cfg: ThrustScaleConfig, x: ThrustScaleState, h_m_s2: float, dt_s: float
     below = math.sqrt(p_ss) < cfg.valid_std
     held = x.valid_for_s + dt_s if below else 0.0
     return ThrustScaleState(v, s, p_vv, p_vs, p_ss, x.updates + 1, held, below and held >= cfg.valid_hold_s)
+
+
+def takeoff_ramp(cfg: ThrustScaleConfig, x: ThrustScaleState, dt_s: float) -> ThrustScaleState:
+    """(TS7): one step of the take-off ramp, s -> max(s_min, s - ramp_per_s dt), variance back to the prior's."""
+    if not (_isfinite(dt_s) and dt_s > 0.0):
+        return x
+    var = min(max(cfg.s0_std**2, cfg.var_min), cfg.var_max)
+    return ThrustScaleState(x.v_z, max(cfg.s_min, x.s - cfg.ramp_per_s * dt_s), x.p_vv, 0.0, var, x.updates, 0.0,
+                            False)

@@ -38,6 +38,7 @@ FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "tou
 MONITORED_PHASES = ("takeoff", "settle", "track", "hover")  # the tracking-error monitor watches these
 SCALE_FED_PHASES = ("takeoff", "settle", "track", "hover", "land")  # never near touchdown: the floor pushes back
 AIRBORNE_HEIGHT_M = 0.2  # m above the floor: the thrust-scale estimate learns only above it (floor contact)
+RAMP_STILL_M_S = 0.05  # m/s: slower than this on the floor counts as held there (take-off ramp, TS7)
 REBOOT_CONFIRM_TICKS = 10  # ticks after a STANDBY HEARTBEAT before it counts as a reboot (a restart shows first)
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 3, 4, 5, 6
 
@@ -134,6 +135,7 @@ class FlightRunner:
         self.scale_valid_at_s: float | None = None  # flight time the estimate first became valid
         self.scale_range: list[float] = []  # [min, max] of the estimate used while airborne
         self._scale_in: tuple[float, float, float] | None = None  # (h, vehicle time, v_z) of the last command
+        self._ramp_from_s: float | None = None  # vehicle time of a command sent while held on the floor (TS7)
         self.monitor_trip: dict[str, float] | None = None  # the tracking-error monitor's trip, if any
         self.landing: dict[str, Any] = {"touchdown_confirmed": None}  # how the landing ended (verdict)
         self._land_stale = False
@@ -297,6 +299,9 @@ class FlightRunner:
     def _scale_input(self, phase: str, state: VehicleState, cmd: AttitudeThrustCommand) -> None:
         """Remember what the vehicle was told (h of (TS1)) if it is airborne and the command is a normal one."""
         airborne = state.p_W[2] - self.opt.floor_z_m > AIRBORNE_HEIGHT_M
+        held = (not airborne and phase in MONITORED_PHASES and cmd.fault is None and cmd.thrust16 > 0
+                and cmd.u[2] > 0.0 and abs(state.v_W[2]) < RAMP_STILL_M_S)  # on the floor, asked up (TS7)
+        self._ramp_from_s = state.t_s if held and self.scale_config is not None else None
         if (self.scale_config is None or phase not in SCALE_FED_PHASES or not airborne or cmd.fault is not None
                 or cmd.thrust16 <= 0 or cmd.thrust16_clamped):
             self._scale_in = None
@@ -305,7 +310,13 @@ class FlightRunner:
         self._scale_in = (h, state.t_s, state.v_W[2])
 
     def _feed_scale(self, t: float, state: VehicleState) -> None:
-        """One filter step (TS2)-(TS4) with the command of the previous tick and the velocity measured since."""
+        """One filter step (TS2)-(TS4) with the command of the previous tick and the velocity measured since;
+        or, held on the floor while asked up, one step of the take-off ramp (TS7)."""
+        if self._ramp_from_s is not None and self.scale_config is not None:
+            dt = state.t_s - self._ramp_from_s
+            x = self.scale or ts.initial_state(self.scale_config, state.v_W[2])
+            self.scale = ts.takeoff_ramp(self.scale_config, x, dt)
+            return
         if self._scale_in is None or self.scale_config is None:
             return
         h, t_prev, vz_prev = self._scale_in
@@ -444,7 +455,8 @@ class FlightRunner:
             return "touchdown", ref, self.tracker.command(ref, st, self.thrust_scale())
 
         def confirmed(how: str, s: TickSample) -> bool:
-            self.landing = {"touchdown_confirmed": True, "how": how, "t_s": s.t_s, "z_m": s.p_W[2],
+            self.landing = {"touchdown_confirmed": True, "how": how, "after_slow_descent": s.phase == "descend",
+                            "t_s": s.t_s, "z_m": s.p_W[2],
                             "v_z_m_s": s.v_W[2], "height_above_floor_m": s.p_W[2] - floor,
                             "thrust_r_m_s2": s.thrust_m_s2}
             self.event(s.t_s, "info", f"touchdown confirmed ({how}) at z = {s.p_W[2]:.3f} m, "
@@ -488,7 +500,7 @@ class FlightRunner:
             return t, None
         if why is None:
             st = self.telemetry.state()
-            self.landing = {"touchdown_confirmed": False, "how": None, "t_s": t,
+            self.landing = {"touchdown_confirmed": False, "how": None, "after_slow_descent": True, "t_s": t,
                             "z_m": st.p_W[2] if st else None, "v_z_m_s": st.v_W[2] if st else None,
                             "height_above_floor_m": st.p_W[2] - floor if st else None}
             self.event(t, "error", f"touchdown not confirmed after {limit:.1f} s of slow descent: motors off")

@@ -67,7 +67,8 @@ def console_line(summary: dict[str, Any]) -> str:
         line += f"; thrust scale {scale['final']:.4f}" + (" (valid)" if scale.get("valid") else " (not converged)")
     landing = summary.get("landing") or {}
     if landing.get("touchdown_confirmed") is True:
-        line += f"; touchdown confirmed ({landing.get('how')})"
+        slow = ", after a slow descent: not where the landing ended" if landing.get("after_slow_descent") else ""
+        line += f"; touchdown confirmed ({landing.get('how')}{slow})"
     elif landing.get("touchdown_confirmed") is False:
         line += "; touchdown NOT confirmed"
     return line

@@ -50,6 +50,7 @@ class Capture:
 
     def __init__(self) -> None:
         self.rows: list[tuple[float, str, float | None]] = []
+        self.vehicle_time: list[float] = []
 
     def publish_flight(self, _f: Any) -> None: ...
     def publish_event(self, _e: Any) -> None: ...
@@ -57,6 +58,7 @@ class Capture:
 
     def publish_tick(self, s: Any) -> None:
         self.rows.append((s.t_s, s.phase, s.thrust_scale))
+        self.vehicle_time.append(s.vehicle_time_s)
 
     def close(self) -> None: ...
 
@@ -195,21 +197,27 @@ def settle_time(rows: list[tuple[float, str, float | None]], s_true: float, t_fr
     return None if last_out >= after[-1][0] else last_out - t_from + 0.01
 
 
+def settle_times(rows: list[tuple[float, str, float | None]], s_true: float, t_from: float) -> str:
+    return ", ".join(f"within {tol * 100:g} % after {fmt(settle_time(rows, s_true, t_from, tol))} s"
+                     for tol in (0.01, 0.02, 0.05))
+
+
 def section_convergence(tmp: Path) -> None:
-    print("## Convergence of the estimate to within 1 % of the true scale (perfect sensing / Loco seed 0)")
+    print("## Convergence of the estimate to within 1 / 2 / 5 % of the true scale, staying there to the landing "
+          "(perfect sensing / Loco seed 0)")
     m = 0.0285  # ground station 10 % light: s = 0.900
     s_true = m / SIM_MASS
     for perfect in (True, False):
         sense = "perfect" if perfect else "Loco seed 0"
         s, cap = fly(tmp, mission(tmp, "floor", src=FLOOR, mass_kg=m), f"cf{perfect}", perfect=perfect, capture=True)
         lift = next((t for t, ph, est in cap.rows if est is not None), None)  # first tick the estimate learned
-        print(f"- floor start, ground station 10 % light ({sense}): learning from t = {fmt(lift)} s (0.2 m up), "
-              f"within 1 % after {fmt(settle_time(cap.rows, s_true, lift if lift is not None else 0.0))} s; "
-              f"valid at {fmt(s['thrust_scale']['valid_at_s'])} s; verdict {s['exit_reason']}")
+        t0 = lift if lift is not None else 0.0
+        print(f"- floor start, ground station 10 % light ({sense}): estimate from t = {fmt(lift)} s (take-off ramp,"
+              f" then the filter from 0.2 m up), {settle_times(cap.rows, s_true, t0)} after that; valid at "
+              f"{fmt(s['thrust_scale']['valid_at_s'])} s; truth IAE {fmt(s['iae_truth'])}; verdict {s['exit_reason']}")
         s, cap = fly(tmp, mission(tmp, "air", mass_kg=m), f"ca{perfect}", perfect=perfect, capture=True)
-        print(f"- airborne start, ground station 10 % light ({sense}): within 1 % after "
-              f"{fmt(settle_time(cap.rows, s_true, 0.0))} s of tracking; valid at "
-              f"{fmt(s['thrust_scale']['valid_at_s'])} s")
+        print(f"- airborne start, ground station 10 % light ({sense}): {settle_times(cap.rows, s_true, 0.0)} of "
+              f"tracking; valid at {fmt(s['thrust_scale']['valid_at_s'])} s")
         # a payload of 3 g (about 9.5 %) picked up at vehicle time 8 s (flight time about 7.5 s)
         step_t, dkg = 8.0, 0.003
         s, cap = fly(tmp, mission(tmp, "step"), f"cs{perfect}", perfect=perfect, capture=True,
@@ -218,10 +226,11 @@ def section_convergence(tmp: Path) -> None:
             print(f"- mass step: not measured ({s['exit_reason']})")
             continue
         s_after = SIM_MASS / (SIM_MASS + dkg)
-        t_step = step_t - 0.5  # flight time 0 = vehicle time 0.5 s (the unlock window)
-        print(f"- mass step +{dkg * 1000:.0f} g at flight time {t_step:.1f} s ({sense}): s {1:.3f} -> {s_after:.3f}, "
-              f"within 1 % after {fmt(settle_time(cap.rows, s_after, t_step))} s; truth IAE {fmt(s['iae_truth'])}; "
-              f"verdict {s['exit_reason']}")
+        k = next(i for i, tv in enumerate(cap.vehicle_time) if tv >= step_t)
+        t_step = cap.rows[k][0]  # the flight time of the first state after the step
+        print(f"- mass step +{dkg * 1000:.0f} g at vehicle time {step_t:g} s = flight time {t_step:.2f} s ({sense}): "
+              f"s 1.000 -> {s_after:.3f}, {settle_times(cap.rows, s_after, t_step)} after the step; truth IAE "
+              f"{fmt(s['iae_truth'])}; verdict {s['exit_reason']}")
 
 
 def main() -> None:

@@ -92,6 +92,15 @@ def test_clamped_at_the_bounds_and_never_nan():
     assert ts.step(CFG, x, G, 0.0, 0.0, G) == x
 
 
+def test_takeoff_ramp_raises_the_thrust_down_to_s_min_only():
+    x = ts.initial_state(CFG)
+    xs = [x := ts.takeoff_ramp(CFG, x, DT) for _ in range(400)]  # 4 s held on the floor
+    assert xs[99].s == pytest.approx(1.0 - CFG.ramp_per_s * 1.0)
+    assert min(y.s for y in xs) == CFG.s_min
+    assert all(y.p_ss == pytest.approx(CFG.s0_std**2) and not y.valid for y in xs)  # relearns from lift-off
+    assert ts.takeoff_ramp(CFG, x, math.nan) == x
+
+
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(1e-4, 0.5), st.floats(-1e3, 1e3)), min_size=1,
                 max_size=60))

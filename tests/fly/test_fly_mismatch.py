@@ -66,8 +66,26 @@ def test_ground_station_10_percent_light_flies_within_2x_matched_iae_with_the_es
     assert est["valid_at_s"] <= 1.5  # airborne start: converged in the first 1.5 s of tracking
     assert est["bounds"][0] <= est["range"][0] <= est["range"][1] <= est["bounds"][1]
     assert s["landing"]["touchdown_confirmed"] is True
+    assert s["landing"]["after_slow_descent"] is False
     assert "COMPLETED (completed)" in proc.stdout
     assert f"thrust scale {est['final']:.4f} (valid)" in proc.stdout
+
+
+def test_floor_start_of_a_vehicle_too_weak_to_lift_on_the_model_ramps_then_learns_before_tracking(tmp_path):
+    """GS 10 % light from the floor: on the model's thrust the tracker's lambda_z / 2 at rest does not lift it
+    (0.9 (g + 0.668) < g); the take-off ramp (TS7) raises the thrust until it lifts, then the filter learns."""
+    out = tmp_path / "floor-weak"
+    proc = run_fly(variant(tmp_path, "floor-weak", src=Path("missions/floor-start.yaml"), mass_kg=0.0285), out,
+                   "--perfect-sensing", "--telemetry", "off")
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr
+    s = summary(out)
+    assert s["completed"] is True
+    est = s["thrust_scale"]
+    assert est["valid_at_s"] < 0.0  # converged during the take-off and settle, before tracking
+    assert abs(est["final"] - 0.0285 / MASS) < 0.01
+    assert est["range"][0] >= est["bounds"][0]
+    assert s["iae_truth"] < 0.35
+    bounds_hold(s)
 
 
 def test_ground_station_10_percent_heavy_without_the_estimate_trips_the_monitor_and_lands(tmp_path):
@@ -139,6 +157,8 @@ def test_a_wrong_floor_is_not_a_touchdown_the_vehicle_descends_until_contact(tmp
     landing = s["landing"]
     assert landing["touchdown_confirmed"] is True
     assert landing["how"] in how
+    assert landing["after_slow_descent"] is True
+    assert "after a slow descent" in proc.stdout
     assert abs(landing["z_m"] - (-1.0)) <= 0.02  # confirmed on the real floor
     truth = np.loadtxt(tmp_path / "truth.csv", delimiter=",", skiprows=1)
     assert abs(truth[-1, 3] - (-1.0)) <= 0.01

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from conftest import run_fly, summary
+from tests.fly.conftest import run_fly, summary
 
 
 def test_loco_flight_waits_for_a_converged_estimate_and_records_the_profiles(paper_loco):
