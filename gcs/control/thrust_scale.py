@@ -49,7 +49,7 @@ class ThrustScaleConfig:
     var_max: float = 0.04  # clamp of the variance of s: std 0.2
     valid_std: float = 0.02  # std of s below which the estimate counts as converged
     valid_hold_s: float = 0.5  # s the std must stay below valid_std before "valid"
-    ramp_per_s: float = 0.1  # take-off ramp (TS7): decrease of s per second while held on the floor
+    ramp_per_s: float = 0.2  # take-off ramp (TS7): decrease of s per second while held on the floor
 
     def __post_init__(self) -> None:
         vals = (self.s_min, self.s_max, self.s0, self.s0_std, self.accel_noise_std_m_s2, self.scale_walk_std_per_s,

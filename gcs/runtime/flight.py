@@ -38,7 +38,7 @@ FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "tou
 MONITORED_PHASES = ("takeoff", "settle", "track", "hover")  # the tracking-error monitor watches these
 SCALE_FED_PHASES = ("takeoff", "settle", "track", "hover", "land")  # never near touchdown: the floor pushes back
 AIRBORNE_HEIGHT_M = 0.2  # m above the floor: the thrust-scale estimate learns only above it (floor contact)
-RAMP_STILL_M_S = 0.05  # m/s: slower than this on the floor counts as held there (take-off ramp, TS7)
+RAMP_STILL_M_S = 0.1  # m/s: slower than this on the floor counts as held there (take-off ramp, TS7)
 REBOOT_CONFIRM_TICKS = 10  # ticks after a STANDBY HEARTBEAT before it counts as a reboot (a restart shows first)
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 3, 4, 5, 6
 
