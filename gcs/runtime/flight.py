@@ -480,6 +480,8 @@ class FlightRunner:
         self.event(t, "warning", f"touchdown not confirmed within {cfg.timeout_s:g} s (estimate z = {z0:.2f} m): "
                    f"descending at {cfg.descent_m_s:g} m/s")
         contact = Still()
+        progress = [z0, 0.0]  # lowest estimate so far, and the vehicle time it was reached
+        why_not: list[str] = []
 
         def descend_cmd(tt: float, st: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
             ref = RefSample((target[0], target[1], z0 - cfg.descent_m_s * (tt - t1)), (0.0, 0.0, -cfg.descent_m_s),
@@ -492,18 +494,26 @@ class FlightRunner:
                 return True
             contact = contact.update(ground_contact(s.p_W[2], s.v_W[2], s.p_ref_W[2], s.thrust_m_s2, g, floor, cfg),
                                      s.vehicle_time_s, s.p_W[2], cfg.still_m)
-            return contact.held_for(s.vehicle_time_s) >= cfg.contact_hold_s and confirmed("ground contact", s)
+            if contact.held_for(s.vehicle_time_s) >= cfg.contact_hold_s:
+                return confirmed("ground contact", s)
+            if progress[1] == 0.0 or s.p_W[2] < progress[0] - cfg.stall_m:  # still coming down: go on
+                progress[:] = [min(progress[0], s.p_W[2]), s.vehicle_time_s]
+            elif s.vehicle_time_s - progress[1] > cfg.stall_s:
+                why_not.append(f"no descent of {cfg.stall_m:g} m in {cfg.stall_s:g} s")
+                return True
+            return False
 
-        limit = max(0.0, z0 - floor + cfg.contact_lag_m) / cfg.descent_m_s + cfg.limit_margin_s
-        t, why = self._run_ticks(t, t + limit, descend_cmd, stop_on_interrupt=False, stop=stop_descend)
-        if why == "stop":
+        t, why = self._run_ticks(t, t + cfg.descent_cap_s, descend_cmd, stop_on_interrupt=False, stop=stop_descend)
+        if why == "stop" and self.landing.get("touchdown_confirmed"):
             return t, None
-        if why is None:
+        if why in ("stop", None):
             st = self.telemetry.state()
             self.landing = {"touchdown_confirmed": False, "how": None, "after_slow_descent": True, "t_s": t,
                             "z_m": st.p_W[2] if st else None, "v_z_m_s": st.v_W[2] if st else None,
-                            "height_above_floor_m": st.p_W[2] - floor if st else None}
-            self.event(t, "error", f"touchdown not confirmed after {limit:.1f} s of slow descent: motors off")
+                            "height_above_floor_m": st.p_W[2] - floor if st else None,
+                            "why_not": why_not[0] if why_not else f"still descending after {cfg.descent_cap_s:g} s"}
+            self.event(t, "error", f"touchdown not confirmed ({self.landing['why_not']}): motors off")
+            return t, None
         return t, why
 
     def _await_estimate(self, t0: float) -> str | None:

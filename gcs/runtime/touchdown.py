@@ -15,9 +15,10 @@ Two stages after the landing move (a quintic down to the floor):
   for at most thrust_fraction g, and does not move: vertical speed within speed_m_s and the estimate
   within still_m of where it was, for contact_hold_s (PX4's "ground contact": a commanded descent that
   is not followed). A vehicle too weak in thrust to descend faster than a few cm/s (a thrust model
-  10 % off, no estimate) moves more than still_m in contact_hold_s and is not taken for landed. If neither
-  comes within the limit (the height to go at descent_m_s plus limit_margin_s), the motors stop and
-  the verdict says touchdown was not confirmed.
+  10 % off, no estimate) moves more than still_m in contact_hold_s and is not taken for landed. The
+  descent goes on as long as the vehicle comes down (stall_m in every stall_s), however slowly, up to
+  descent_cap_s; a vehicle that stops coming down without a touchdown (it holds itself up), or the cap,
+  ends it: motors off, and the verdict says touchdown was not confirmed and why.
 
 Pure: the condition functions and a hold counter; the runner owns the ticks.
 """
@@ -40,7 +41,9 @@ class TouchdownConfig:
     contact_band_m: float = 0.5  # m: ground contact only this close to the floor the mission gives
     still_m: float = 0.05  # m: ground contact: the estimate stays this close to where the hold began
     contact_hold_s: float = 1.0  # s: ground contact held this long
-    limit_margin_s: float = 10.0  # s of slow descent beyond the height to go before giving up
+    stall_m: float = 0.05  # m: the descent goes on while the estimate comes down this much ...
+    stall_s: float = 5.0  # s: ... in every this long
+    descent_cap_s: float = 120.0  # s: the longest slow descent (a limit, not an ending)
 
 
 def near_floor(z_m: float, v_z_m_s: float, floor_z_m: float, thrust_r_m_s2: float, g: float,

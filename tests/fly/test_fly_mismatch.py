@@ -170,3 +170,23 @@ def test_a_wrong_floor_is_not_a_touchdown_the_vehicle_descends_until_contact(tmp
         assert z_then > -1.0 + 0.05
     else:  # already on the real floor, but 0.3 m above the floor it was told
         assert abs(z_then - (-1.0)) <= 0.02
+
+
+def test_a_vehicle_that_barely_descends_is_followed_down_to_the_floor_not_cut_in_the_air(tmp_path):
+    """An upward force of 0.03 N (about 10 % of the weight, `sitl?force=`) and no estimate: the monitor lands
+    it, but at the tracker's least thrust it comes down at a few cm/s. The descent goes on while it comes
+    down, past the 20-odd seconds a timed slow descent would have given it, and the motors stop on the floor."""
+    out = tmp_path / "push"
+    mission = variant(tmp_path, "push", thrust_scale="model")
+    proc = run_fly(mission, out, "--perfect-sensing", "--telemetry", "off", "--link", "sitl?force=0,0,0.03")
+    assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
+    s = summary(out)
+    assert s["monitor"]["tripped"] is True
+    landing = s["landing"]
+    assert landing["touchdown_confirmed"] is True
+    assert landing["after_slow_descent"] is True
+    descend = s["phases_s"]["descend"]
+    assert descend[1] - descend[0] > 30.0  # a slow descent far longer than (height + 0.3) / 0.2 m/s + 10 s
+    truth = np.loadtxt(out / "truth.csv", delimiter=",", skiprows=1)
+    assert abs(truth[-1, 3] - (-1.0)) <= 0.01  # on the floor when the motors stopped
+    assert s["completed"] is False
