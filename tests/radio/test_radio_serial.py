@@ -222,7 +222,11 @@ def test_gcs_refuses_a_flight_the_radio_cannot_carry(tmp_path, rate_hz, emu_rate
     assert reason.startswith("preflight failed: link budget:"), reason
     for n in needles:
         assert n in reason, reason
-    assert summary(out)["guarantees"]["max_thrust_r_m_s2"] == 0.0  # it never took off
+    s = summary(out)
+    assert s["guarantees"]["max_thrust_r_m_s2"] is None  # it never took off: not measured, never 0
+    assert s["guarantees"]["within_thrust_limit"] is None
+    assert s["iae"] is None
+    assert s["completed"] is False
 
 
 def test_lockstep_over_a_slow_serial_link_flies_the_same_flight_as_over_udp(tmp_path):
