@@ -16,7 +16,7 @@ import numpy as np
 
 from gcs.runtime.sample import TickSample
 
-SUMMARY_VERSION = 1
+SUMMARY_VERSION = 2  # 2: thrust_scale, monitor, landing; unmeasured figures are null (were 0 / true)
 
 
 def mission_settings(mission: Any, floor_z_m: float) -> dict[str, Any]:
