@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from gcs.control.reference import FlightReference
+from gcs.control.thrust_scale import ThrustScaleConfig
 from gcs.control.tracker import Tracker
 from gcs.errors import GcsError, LinkError, MissionError
 from gcs.mission import load_mission
@@ -35,6 +36,7 @@ from gcs.runtime.link_log import LinkLog
 from gcs.runtime.private_folder import make_files_private, make_private_folder, refuse_key_inside
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
+from gcs.runtime.verdict import console_line, verdict_sections
 from protocols.loco_room import anchors_arg
 
 
@@ -260,12 +262,20 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     flown = {"mission": mission.name, **mission_settings(mission, floor_z),
              "sim_vehicle_profile": sitl.vehicle if sitl is not None else None}
     design = result.design
-    tracker = Tracker(design, mission.vehicle.thrust_curve(), yaw_rate_r=mission.yaw_rate_r)
+    scale_config = ThrustScaleConfig() if getattr(mission, "thrust_scale", "estimate") == "estimate" else None
+    bounds = (scale_config.s_min, scale_config.s_max) if scale_config is not None else (1.0, 1.0)
+    try:
+        tracker = Tracker(design, mission.vehicle.thrust_curve(), yaw_rate_r=mission.yaw_rate_r,
+                          scale_bounds=bounds)
+    except ValueError as exc:
+        raise MissionError(f"{mission.source}: flight.thrust_scale = estimate: {exc}; or set flight.thrust_scale: "
+                           "model") from None
     reference = FlightReference(result.plan, mission.hover_s)
     profile = FlightProfile(reference, floor_start=start == "floor", floor_z_m=floor_z,
                             max_vertical_acc_m_s2=0.5 * design.U[2])
     options = FlightOptions(rate_hz=mission.rate_hz, lockstep=lockstep, start=start, floor_z_m=floor_z,
-                            connect_timeout_s=request.connect_timeout_s)
+                            connect_timeout_s=request.connect_timeout_s,
+                            max_position_error_m=getattr(mission, "max_position_error_m", None))
     figures = FlightFigures(period_s=1.0 / mission.rate_hz, iae_start_s=reference.t0_s, iae_end_s=reference.tf_s,
                             eps_c=design.eps_c, thrust_limit_m_s2=design.thrust_limit_m_s2, U=design.U)
     clock: Clock = LockstepClock() if lockstep else WallClock()
@@ -313,7 +323,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
 
         with sigint_flag() as interrupted:
             runner = FlightRunner(link, profile, tracker, clock, options, figures, sinks=[*sinks.sinks, link_log],
-                                  progress=progress, interrupted=interrupted, checkpoint=checkpoint)
+                                  progress=progress, interrupted=interrupted, checkpoint=checkpoint,
+                                  scale_config=scale_config)
             outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")
@@ -332,14 +343,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         _write_events(folder, runner)
         link_log.write(folder)
         make_files_private(folder)
-    g = summary["guarantees"]
-    truth = summary.get("iae_truth")
-    progress(f"{outcome.reason}: IAE {summary['iae']:.4f} m s (estimate)"
-             + (f", {truth:.4f} m s (truth)" if truth is not None else "")
-             + f"; max |roll_r| {g['max_abs_roll_r_deg']:.3f} deg, max |pitch_r| {g['max_abs_pitch_r_deg']:.3f} deg"
-             f" (eps_c {g['eps_c_deg']:.3f}); max T_r {g['max_thrust_r_m_s2']:.3f} m/s^2"
-             f" (T_limit {g['thrust_limit_m_s2']:g})")
-    return outcome.exit_code
+    progress(console_line(summary))
+    return int(summary["exit_code"])
 
 
 def _summary(flown: dict[str, Any], url: str, lockstep: bool, sitl: Any, with_truth: bool, outcome: Outcome,
@@ -362,6 +367,7 @@ def _summary(flown: dict[str, Any], url: str, lockstep: bool, sitl: Any, with_tr
         "completed": outcome.exit_code == 0,
         **figures.summary(),
     }
+    data.update(verdict_sections(data, runner, with_truth))
     truth = folder / "truth.csv"
     data["iae_truth"] = None
     if with_truth and truth.exists() and figures.iae_ticks:
