@@ -162,7 +162,7 @@ def test_report_starts_at_the_first_valid_state_and_draws_the_truth(lockstep_fli
     assert np.array_equal(np.isnan(every["error"][:, 0]), unlock)
     t, arrays, ticks, truth = figure_data(rec)
     assert t[0] == first_flown.t_s
-    assert {s.phase for s in ticks} == {"takeoff", "settle", "track", "hover", "land"}
+    assert {s.phase for s in ticks} == {"takeoff", "settle", "track", "hover", "land", "touchdown"}
     assert len(t) == len(ticks) == arrays["error"].shape[0] == truth["error/truth"].shape[0]
     assert np.isfinite(truth["position/x/truth"]).all()
     # perfect sensing: the estimate is the truth to within a few millimetres

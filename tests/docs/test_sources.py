@@ -8,8 +8,8 @@ import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-OUTSIDE = re.compile(r"\.\./shared|shared/reference|reference/paper|crazyflie-facts\.md|library-notes\.md|"
-                     r"firmware-pid-golden")
+# (the golden vectors' name is not flagged: the project carries its own copy, tests/data/firmware-pid-golden.json)
+OUTSIDE = re.compile(r"\.\./shared|shared/reference|reference/paper|crazyflie-facts\.md|library-notes\.md")
 
 
 def _tracked() -> list[Path]:
