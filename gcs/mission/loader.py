@@ -417,7 +417,7 @@ def _tracker(
                 "tracker.eps_c_deg",
                 show(tr["eps_c_deg"]),
                 f"must be larger than limits.eps_d_deg = {eps_d_deg:g} deg (eq. 52)",
-                f"choose a value in ({eps_d_deg:g}, 90) deg, or remove it to derive it from eq. (52)",
+                f"choose a value in ({eps_d_deg:g}, 90) deg, or remove it to derive it (eq. 52 and the bound design)",
             )
     yaw_rate = 0.0
     if "yaw_rate_deg_s" in tr:
