@@ -3,6 +3,7 @@ watchdog), and bad links. Real processes and real UDP; the emulator is started b
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -48,6 +49,23 @@ def test_telemetry_loss_mid_flight_triggers_the_failsafe(tmp_path):
     assert t[-1, 3] <= 0.01  # the failsafe descent brought it to the floor
 
 
+def _wait_for_airborne_checkpoint(out: Path, fly: subprocess.Popen, limit_s: float) -> bool:
+    """Poll the flight folder until its at-flight-time record shows a phase past the take-off and more
+    than 100 ticks; False if the ground station exits or the (generous) limit passes first."""
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline and fly.poll() is None:
+        try:
+            phases = [e["message"] for e in map(json.loads, (out / "events.jsonl").read_text().splitlines())
+                      if e["kind"] == "phase"]
+            ticks = summary(out)["ticks"]
+        except (FileNotFoundError, ValueError, KeyError):
+            phases, ticks = [], 0
+        if ticks > 100 and any(p in ("settle", "track", "hover") for p in phases):
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def test_killed_ground_station_lets_the_watchdog_level_out_then_lock(tmp_path):
     emu, port = start_emulator("--mode", "realtime", "--sensing", "perfect", "--start", "floor",
                                "--start-position", "0,0,0")
@@ -58,7 +76,9 @@ def test_killed_ground_station_lets_the_watchdog_level_out_then_lock(tmp_path):
              "--link", f"udp://127.0.0.1:{port}"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )
-        time.sleep(6.0)  # airborne: take-off ends about 4.6 s after the start
+        # Airborne, past the take-off, with a record written at flight time: wait for what the ground
+        # station itself has recorded (not a wall-clock sleep, which a loaded machine spends on start-up).
+        assert _wait_for_airborne_checkpoint(out, fly, limit_s=120.0), "never got past the take-off"
         fly.kill()
         fly.wait()
         # A separate observer (a second ground station) watches the vehicle's HEARTBEAT status.
