@@ -94,6 +94,21 @@ class _Queued:
     seq: int
     direction: str = field(compare=False)
     data: bytes = field(compare=False)
+    flip: tuple[int, int] | None = field(default=None, compare=False)  # (byte offset, bit) if corrupted
+
+
+@dataclass(frozen=True)
+class Flip:
+    """One corrupted datagram as delivered: what the receiver got, and which bit the proxy flipped.
+
+    ``ordinal`` is the datagram's place (from 0) among all datagrams delivered in its direction, so a
+    test can tell which flips a receiver that stopped reading after N datagrams ever saw."""
+
+    direction: str
+    ordinal: int
+    data: bytes  # the corrupted datagram
+    offset: int  # byte index flipped
+    bit: int  # bit flipped in that byte (0 = least significant)
 
 
 class ImpairmentProxy:
@@ -119,6 +134,7 @@ class ImpairmentProxy:
         self.clock = clock
         self.tap = tap  # sees every datagram that arrives (direction, bytes), before any impairment
         self.stats = {d: DirectionStats() for d in DIRECTIONS}
+        self.flips: list[Flip] = []  # every corrupted datagram delivered (duplicates of one included)
         self.client: tuple[str, int] | None = None
         self._queue: list[_Queued] = []
         self._seq = 0
@@ -167,12 +183,12 @@ class ImpairmentProxy:
             return {d: asdict(s) for d, s in self.stats.items()}
 
     # ---- the pump --------------------------------------------------------------------------------
-    def _push(self, direction: str, data: bytes, due: float) -> None:
+    def _push(self, direction: str, data: bytes, due: float, flip: tuple[int, int] | None = None) -> None:
         if len(self._queue) >= self.max_queue:
             self.stats[direction].queue_dropped += 1
             return
         self._seq += 1
-        heapq.heappush(self._queue, _Queued(due, self._seq, direction, data))
+        heapq.heappush(self._queue, _Queued(due, self._seq, direction, data, flip))
 
     def _in_outage(self, direction: str, now: float) -> bool:
         if now < self._manual_outage_until[direction]:
@@ -195,9 +211,11 @@ class ImpairmentProxy:
         if imp.loss and rng.random() < imp.loss:
             st.lost += 1
             return
+        flip = None
         if imp.corrupt and data and rng.random() < imp.corrupt:
             b = bytearray(data)
-            b[int(rng.integers(len(b)))] ^= 1 << int(rng.integers(8))
+            flip = (int(rng.integers(len(b))), int(rng.integers(8)))
+            b[flip[0]] ^= 1 << flip[1]
             data = bytes(b)
             st.corrupted += 1
         base = now + imp.delay_ms / 1000.0
@@ -211,7 +229,7 @@ class ImpairmentProxy:
         copies = 2 if imp.duplicate and rng.random() < imp.duplicate else 1
         st.duplicated += copies - 1
         for _ in range(copies):
-            self._push(direction, data, due)
+            self._push(direction, data, due, flip)
 
     def _deliver_due(self, now: float) -> None:
         while self._queue and self._queue[0].due <= now:
@@ -225,6 +243,8 @@ class ImpairmentProxy:
                 else:
                     st.send_errors += 1
                     continue
+                if q.flip is not None:
+                    self.flips.append(Flip(q.direction, st.delivered, q.data, *q.flip))
                 st.delivered += 1
             except OSError:  # e.g. the vehicle is not there (restarting): counted, the proxy goes on
                 st.send_errors += 1

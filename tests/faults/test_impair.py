@@ -105,6 +105,13 @@ def test_corruption_flips_exactly_one_bit_and_duplication_delivers_twice():
             assert sum(bin(a ^ b).count("1") for a, b in zip(g, payload, strict=True)) == 1
         s = p.proxy.snapshot()["up"]
         assert (s["corrupted"], s["duplicated"]) == (20, 20)
+        # the proxy's record of its flips: each delivered copy, in delivery order, naming the bit it flipped
+        flips = list(p.proxy.flips)
+        assert [f.ordinal for f in flips] == list(range(40))
+        assert [f.data for f in flips] == got
+        for f in flips:
+            assert f.direction == "up"
+            assert f.data[f.offset] ^ payload[f.offset] == 1 << f.bit
     finally:
         p.close()
 

@@ -16,8 +16,9 @@ import pytest
 from gcs.link.impair import Impairment, ImpairmentProxy
 from gcs.link.tlog import read_tlog
 from protocols.mavlink_dialect import mavlink
-from protocols.signing import SigningState, new_secure_codec
+from protocols.signing import SigningState, new_secure_codec, read_key_file
 from tests.faults.fault_helpers import make_key, start_fly, summary, wait_for_phase
+from tests.faults.flip_effects import emulator_refusals, frame_bounds, unknown_id_flip
 from tests.processes import start_emulator_udp as start_emulator
 from tests.processes import stop_with_stats as stop_emulator
 
@@ -87,6 +88,7 @@ def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_thr
             fly = start_fly(SHORT, out, "--link", f"udp://127.0.0.1:{proxy.port}", "--key", str(key))
             stdout, stderr = fly.communicate(timeout=120)
             counts = proxy.snapshot()
+        flips = list(proxy.flips)  # the pump thread has stopped
     finally:
         stats = stop_emulator(emu)
     assert fly.returncode == 0, (stdout[-3000:], stderr)
@@ -100,10 +102,28 @@ def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_thr
     assert down["corrupted"] > 20
     # a duplicate repeats a signing timestamp: refused as a replay (exact accounting: test_impair.py)
     assert sig["replayed"] >= down["duplicated"]
-    # a flipped byte breaks the CRC (malformed) or the signature: every corrupted frame is caught
-    assert s["link_stats"]["bad_frames"] + sig["badsig"] >= down["corrupted"] - 2  # 2: sent after the GCS closed
-    assert stats["rx_bad"] + stats["signing"]["badsig"] >= counts["up"]["corrupted"] - 2  # 2: a flipped id is "ignored"
+    # A flipped bit breaks the CRC (malformed) or the signature, except a message id made unknown to the
+    # dialect, which is never checked (tests/faults/flip_effects.py, docs/faults.md). Counted exactly from
+    # the proxy's own record of every corrupted datagram it delivered:
+    secret = read_key_file(key)
+    up_flips = [f for f in flips if f.direction == "up"]
+    assert len(up_flips) >= counts["up"]["corrupted"] > 20  # duplicates of a corrupted datagram included
+    expected = [emulator_refusals(f.data, secret) for f in up_flips]
+    assert stats["rx_bad"] + stats["signing"]["badsig"] == sum(r for r, _ in expected)
+    n_unknown = sum(u for _, u in expected)
+    assert n_unknown == sum(unknown_id_flip(f.data, f.offset, f.bit) for f in up_flips)  # neither bad nor badsig
     assert stats["signing"]["replayed"] >= counts["up"]["duplicated"]
+    # the ground station read the first datagrams_in datagrams delivered to it (loopback keeps their order);
+    # the later ones came after it closed. It refuses every flip, an unknown id as a bad frame.
+    seen = [f for f in flips if f.direction == "down" and f.ordinal < s["link_stats"]["datagrams_in"]]
+    assert len(seen) >= down["corrupted"] - 5 > 15
+    assert s["link_stats"]["bad_frames"] + sig["badsig"] >= len(seen)
+    accepted = {r.frame for r in read_tlog(out / "flight.tlog")}  # every frame the ground station took in
+    for f in seen:
+        original = bytearray(f.data)
+        original[f.offset] ^= 1 << f.bit
+        (a, b), = [(a, b) for a, b in frame_bounds(bytes(original)) if a <= f.offset < b]
+        assert f.data[a:b] not in accepted, f
 
 
 @pytest.mark.parametrize("outage_s", [1.0, 2.0, 3.0])
