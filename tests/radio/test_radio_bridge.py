@@ -87,11 +87,18 @@ def rig(tmp_path):
     assert stop(emu) == 0
 
 
-def _fly_open_loop(gcs: Gcs, roll: float, pitch: float, yaw_rate: float, seconds: float) -> None:
+def _fly_open_loop(gcs: Gcs, roll: float, pitch: float, yaw_rate: float, seconds: float,
+                   min_each: dict[str, int] | None = None, limit_s: float = 30.0) -> None:
+    """Hold the setpoint for ``seconds``, and on until ``min_each`` telemetry messages of each kind have come
+    (a loaded machine delivers fewer per second), within ``limit_s``."""
     gcs.heartbeat()
     gcs.setpoint(0, 0, 0, 0)  # unlock
-    t_end = time.monotonic() + seconds
-    while time.monotonic() < t_end:
+    t0 = time.monotonic()
+
+    def short() -> bool:
+        return any(len(gcs.of(kind)) < n for kind, n in (min_each or {}).items())
+
+    while time.monotonic() < t0 + seconds or (short() and time.monotonic() < t0 + limit_s):
         gcs.setpoint(roll, pitch, yaw_rate, HOVER16)
         gcs.drain()
         time.sleep(0.02)
@@ -107,8 +114,12 @@ def _fly_open_loop(gcs: Gcs, roll: float, pitch: float, yaw_rate: float, seconds
     ],
 )
 def test_the_sign_chain_on_the_vehicle_through_the_bridge(rig, roll_deg, pitch_deg, yaw_rate_deg_s, axis, sign):
-    _emu, _bridge, gcs, truth = rig
-    _fly_open_loop(gcs, math.radians(roll_deg), math.radians(pitch_deg), math.radians(yaw_rate_deg_s), 1.2)
+    emu, _bridge, gcs, truth = rig
+    _fly_open_loop(gcs, math.radians(roll_deg), math.radians(pitch_deg), math.radians(yaw_rate_deg_s), 1.2,
+                   min_each={"LOCAL_POSITION_NED": 31, "ATTITUDE": 31}, limit_s=5.0)  # 5 s: yaw stays < 180 deg
+    # The truth log is block-buffered (64 KiB, about 4 s of rows): read it only once the emulator has exited
+    # and flushed it. Read live, it ended wherever the last flush fell, often before the open-loop flight.
+    assert stop(emu) == 0
     t = np.loadtxt(truth, delimiter=",", skiprows=1)
     col = {"x": 1, "y": 2, "yaw": 13}[axis]
     moved = t[-1, col] - t[0, col]
