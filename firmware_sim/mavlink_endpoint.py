@@ -37,15 +37,10 @@ from firmware_sim.truth_log import TruthLog
 from firmware_sim.vehicle import Estimate, Vehicle
 from protocols.frames import flu_to_frd
 from protocols.mavlink_dialect import mavlink, reset_parser
+from protocols.pairing import Pairing
 from protocols.setpoint import decode_attitude_target
 from protocols.signing import OWN_ID_REASON, SigningState, new_secure_codec
 from protocols.vehicle_telemetry import attitude_fields, attitude_quaternion_fields, local_position_ned_fields
-
-# s of wall time without a frame from the paired sender before another may pair: after the commander's
-# watchdog (0.5 s without setpoints) has already levelled the vehicle out, so a paired ground station
-# that is silent this long no longer flies it; one that comes back re-pairs at once if nobody else has
-PAIR_RELEASE_S = 1.0
-_NO_PAIRING = frozenset({"RADIO_STATUS"})  # injected by telemetry radios: never makes a pairing
 
 _SENSORS = (
     mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -141,8 +136,7 @@ class Endpoint:
         if signing is not None:
             signing.attach(self.tx, self.rx)
         self._last_hb_wall = -1e9
-        self.paired: tuple[int, int] | None = None  # (sysid, compid) of the ground station we obey
-        self._paired_wall = -1e9  # wall time of the paired sender's last accepted frame
+        self.pairing = Pairing()  # the ground station we obey (protocols/pairing.py: the rule both ends follow)
         self._from_paired = False  # the datagram being handled held a frame from the paired sender
         r = self.rates
         self._streams = [
@@ -296,17 +290,9 @@ class Endpoint:
     def _paired_sender(self, msg: mavlink.MAVLink_message, mtype: str) -> bool:
         """Pair with the first sender; afterwards True only for frames from the paired sender."""
         src = (msg.get_srcSystem(), msg.get_srcComponent())
-        now = self.clock.wall_s()
-        if self.paired is not None and src != self.paired and now - self._paired_wall > PAIR_RELEASE_S:
-            self.paired = None  # the paired ground station has gone quiet: another may pair
-        if self.paired is None:
-            if mtype in _NO_PAIRING:
-                return True
-            self.paired = src
-        if src != self.paired:
+        if not self.pairing.accept(src, mtype, self.clock.wall_s()):
             return False
-        self._paired_wall = now
-        self._from_paired = True
+        self._from_paired = self._from_paired or self.pairing.is_paired_with(src)
         return True
 
     def _send_param(self, idx: int) -> None:

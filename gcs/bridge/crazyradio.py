@@ -48,13 +48,13 @@ from gcs.link.url import parse_link_url
 from protocols import crtp
 from protocols.frames import flu_to_frd, paper_euler_to_mavlink
 from protocols.mavlink_dialect import mavlink, reset_parser
+from protocols.pairing import Pairing
 from protocols.setpoint import decode_attitude_target
 from protocols.signing import OWN_ID_REASON, KeyFileError, SigningState, new_secure_codec
 from protocols.vehicle_telemetry import local_position_ned_fields
 
 DEFAULT_LISTEN = "udpin://127.0.0.1:14570"
 LOCK_AFTER_S = 2.0  # s: the firmware's watchdog locks after this long without setpoints while flying
-PAIR_RELEASE_S = 1.0  # s without a frame from the paired ground station before another may pair (as the emulator)
 
 _SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
             | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
@@ -147,8 +147,7 @@ class CrazyradioBridge:
                 raise LinkError(str(e)) from None
             self.signing.attach(self.tx, self.rx)
         self._next_sig_save = 0.0
-        self.paired: tuple[int, int] | None = None  # the ground station obeyed (as the emulator: docs/security.md)
-        self._paired_wall = -math.inf
+        self.pairing = Pairing()  # the ground station obeyed, by the emulator's rule (protocols/pairing.py)
         self._from_paired = False  # the datagram being handled held a frame from the paired sender
         self._factory = crazyflie_factory
         self.cf: Any = None
@@ -272,18 +271,15 @@ class CrazyradioBridge:
 
     def _paired_sender(self, src: tuple[int, int], kind: str) -> bool:
         """Pair with the first sender; then True only for it (released after PAIR_RELEASE_S of its silence)."""
-        now = self.wall()
-        if self.paired is not None and src != self.paired and now - self._paired_wall > PAIR_RELEASE_S:
-            self.paired = None
-        if self.paired is None:
-            if kind == "RADIO_STATUS":
-                return True
-            self.paired = src
-        if src != self.paired:
+        if not self.pairing.accept(src, kind, self.wall()):
             return False
-        self._paired_wall = now
-        self._from_paired = True
+        self._from_paired = self._from_paired or self.pairing.is_paired_with(src)
         return True
+
+    @property
+    def paired(self) -> tuple[int, int] | None:
+        """(sysid, compid) of the paired ground station, None when nobody is paired."""
+        return self.pairing.paired
 
     def _receive(self, datagrams: list[bytes]) -> None:
         """Handle a batch; the peer (the last sender) is kept only if its datagram held a frame accepted from
