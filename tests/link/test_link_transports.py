@@ -155,14 +155,14 @@ def test_tcp_stream_reassembles_frames_split_across_chunks():
         th.start()
         with open_link(f"tcp://127.0.0.1:{server.getsockname()[1]}") as link:
             assert link.wait_heartbeat(2.0) == (1, 1)
-            deadline = time.monotonic() + 2
+            deadline = time.monotonic() + 10  # a limit only: the loop ends when the frames are in
             while link.stats.frames_in < len(frames) and time.monotonic() < deadline:
                 link.poll(0.05)
             assert link.stats.frames_in == len(frames)
             assert link.stats.bad_frames == 0
             assert link.stats.frames_lost == 0
             with pytest.raises(LinkError, match="closed the connection"):
-                _poll_for(link, 2.5)
+                _poll_for(link, 10.0)  # a limit only: it raises as soon as the vehicle closes
         th.join(2)
     assert received
     assert received[0][0] == 0xFD  # our heartbeat, MAVLink 2

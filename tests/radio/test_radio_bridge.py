@@ -4,12 +4,14 @@ flying the paper mission through the bridge (real time)."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import signal
 import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -151,24 +153,40 @@ def test_link_loss_is_reported_and_the_recovery_too(rig):
     emu, _bridge, gcs, _truth = rig
     _fly_open_loop(gcs, 0.0, 0.0, 0.0, 0.5)
     emu.send_signal(signal.SIGUSR1)  # the Crazyflie goes out of range (nothing in, nothing out)
-    t_end = time.monotonic() + 1.5
-    while time.monotonic() < t_end:
-        gcs.heartbeat()
-        gcs.drain()
-        time.sleep(0.05)
+
+    def lost() -> bool:
+        hb = gcs.of("HEARTBEAT")
+        return any(m.text.startswith("crazyradio link lost") for m in gcs.of("STATUSTEXT")) and \
+            hb[-1].system_status == 5
+
+    _heartbeat_until(gcs, lost, limit_s=10.0)
     texts = [m.text for m in gcs.of("STATUSTEXT")]
     assert any(t.startswith("crazyradio link lost") for t in texts), texts
     assert gcs.of("HEARTBEAT")[-1].system_status == 5  # MAV_STATE_CRITICAL: the firmware levels out
     n_pos = len(gcs.of("LOCAL_POSITION_NED"))
     emu.send_signal(signal.SIGUSR1)  # back in range
-    t_end = time.monotonic() + 1.5
-    while time.monotonic() < t_end:
-        gcs.heartbeat()
-        gcs.drain()
-        time.sleep(0.05)
+
+    def restored() -> bool:
+        return "crazyradio link restored" in [m.text for m in gcs.of("STATUSTEXT")] and \
+            len(gcs.of("LOCAL_POSITION_NED")) > n_pos + 20
+
+    _heartbeat_until(gcs, restored, limit_s=10.0)
     texts = [m.text for m in gcs.of("STATUSTEXT")]
     assert "crazyradio link restored" in texts
     assert len(gcs.of("LOCAL_POSITION_NED")) > n_pos + 20
+
+
+def _heartbeat_until(gcs: Gcs, done: Callable[[], bool], limit_s: float, thrust16: int | None = None) -> None:
+    """Heartbeats (and level setpoints at ``thrust16`` if given) and drain until ``done()`` holds, within
+    ``limit_s`` (then the caller's assertions say what is missing): a loaded machine delivers fewer
+    datagrams per second, so a fixed window would count short."""
+    t_end = time.monotonic() + limit_s
+    while time.monotonic() < t_end and not done():
+        gcs.heartbeat()
+        if thrust16 is not None:
+            gcs.setpoint(0.0, 0.0, 0.0, thrust16)
+        gcs.drain()
+        time.sleep(0.05)
 
 
 def _serve(gcs: Gcs, seconds: float, thrust16: int = 0) -> None:
@@ -196,7 +214,8 @@ def test_the_bridge_reconnects_to_a_crazyflie_that_went_away_and_came_back(tmp_p
         t_before = gcs.of("LOCAL_POSITION_NED")[-1].time_boot_ms
         assert t_before > 500
         assert stop(emu) == 0  # the Crazyflie is gone: cflib's next packets are refused
-        _serve(gcs, 2.0)
+        _heartbeat_until(gcs, lambda: any(m.text.startswith("crazyradio link lost") for m in gcs.of("STATUSTEXT"))
+                         and gcs.of("HEARTBEAT")[-1].system_status == 5, limit_s=15.0, thrust16=0)
         texts = [m.text for m in gcs.of("STATUSTEXT")]
         assert any(t.startswith("crazyradio link lost") for t in texts), texts
         assert gcs.of("HEARTBEAT")[-1].system_status == 5  # CRITICAL, HEARTBEATs go on while reconnecting
@@ -205,7 +224,7 @@ def test_the_bridge_reconnects_to_a_crazyflie_that_went_away_and_came_back(tmp_p
         t_end = time.monotonic() + 15.0
         while "crazyradio link restored" not in [m.text for m in gcs.of("STATUSTEXT")] and time.monotonic() < t_end:
             _serve(gcs, 0.2)
-        _serve(gcs, 1.0)
+        _heartbeat_until(gcs, lambda: len(gcs.of("LOCAL_POSITION_NED")) > n_pos + 50, limit_s=15.0, thrust16=0)
         texts = [m.text for m in gcs.of("STATUSTEXT")]
         assert "crazyradio link restored" in texts, texts
         after = gcs.of("LOCAL_POSITION_NED")[n_pos:]
@@ -239,7 +258,10 @@ def test_a_signing_bridge_obeys_only_the_key_holder(tmp_path):
             rogue.drain()
             time.sleep(0.01)
         assert rogue.msgs == []  # not trusted as the peer: no telemetry to it
-        for _ in range(30):
+        t_end = time.monotonic() + 10.0  # 30 rounds, and on until 21 positions came (a limit for a loaded machine)
+        for i in itertools.count():
+            if i >= 30 and (len(gcs.of("LOCAL_POSITION_NED")) > 20 or time.monotonic() > t_end):
+                break
             gcs.heartbeat()
             gcs.setpoint(0.0, 0.0, 0.0, 0)
             gcs.drain()
@@ -247,7 +269,9 @@ def test_a_signing_bridge_obeys_only_the_key_holder(tmp_path):
         rogue.setpoint(0.0, 0.0, 0.0, 60000)  # refused, and the peer stays the key holder
         time.sleep(0.1)
         n_before = len(gcs.of("LOCAL_POSITION_NED"))
-        gcs.drain()
+        t_end = time.monotonic() + 5.0
+        while len(gcs.of("LOCAL_POSITION_NED")) <= n_before and time.monotonic() < t_end:
+            gcs.drain()
         rogue.drain()
     finally:
         rogue.close()

@@ -247,12 +247,15 @@ def test_cflib_connects_logs_and_commands_the_emulator_over_udp(tmp_path):
             conf.data_received_cb.add_callback(lambda ts, d, _c: states.append((ts, d)))
             conf.start()
             cf.commander.send_setpoint(0, 0, 0, 0)  # unlock
-            for _ in range(80):  # cflib pitch +4 deg = nose down: forward, +x
+            t_end = time.monotonic() + 10.0  # 80 rounds, and on until 40 states came (a limit for a loaded machine)
+            for i in itertools.count():  # cflib pitch +4 deg = nose down: forward, +x
+                if i >= 80 and (len(states) >= 40 or time.monotonic() > t_end):
+                    break
                 cf.commander.send_setpoint(0.0, 4.0, 0.0, 41000)
                 time.sleep(0.01)
     finally:
         assert stop(emu) == 0
-    assert len(states) >= 40  # 100 Hz for about a second (loaded machines deliver fewer)
+    assert len(states) >= 40  # 100 Hz: 40 states within the 10 s limit
     ts = [t for t, _ in states]
     assert all(b - a >= 10 for a, b in itertools.pairwise(ts))  # 10 ms apart or more, in order
     t = np.loadtxt(truth, delimiter=",", skiprows=1)

@@ -139,7 +139,10 @@ def test_garbage_on_the_bus_is_counted_not_fatal(port, flight):
             rogue.put(bus.key("cf1", "tick"), b"not a tick")
             rogue.put(bus.key("cf1", "event"), b"{}")
             rogue.put("flatgcs/v1/cf1/other", b"x")  # not a bus key: also counted
-            time.sleep(0.3)
+            # wait for the three to arrive (another session: no order with pub's tick), not a fixed 0.3 s
+            deadline = time.monotonic() + 10.0
+            while sub.bad_payloads < 3 and time.monotonic() < deadline:
+                time.sleep(0.01)
         pub.publish_tick(flight.ticks[0])
         assert pub.flush(5.0)
         m = sub.get(5.0)
