@@ -1,18 +1,12 @@
 """MAVProxy (a real third-party ground station, headless, loopback only) sees the emulator as a vehicle."""
 
-import os
-import queue
 import socket
 import subprocess
-import sys
-import threading
 import time
-from pathlib import Path
 
 from fsim_process import Sim
 
-MAVPROXY = str(Path(sys.executable).with_name("mavproxy.py"))
-MODULES = "link,signing,log,wp,param,mode,misc,cmdlong,battery,output"  # no terrain: it goes online
+from tests.mavproxy_helpers import Lines, start_mavproxy
 
 
 def free_udp_port() -> int:
@@ -23,37 +17,9 @@ def free_udp_port() -> int:
     return port
 
 
-class Lines:
-    def __init__(self, stream) -> None:
-        self.q: queue.Queue = queue.Queue()
-        self.all: list[str] = []
-        threading.Thread(target=self._pump, args=(stream,), daemon=True).start()
-
-    def _pump(self, stream) -> None:
-        for line in stream:
-            self.q.put(line.rstrip("\n"))
-
-    def wait_for(self, needle: str, timeout_s: float) -> str | None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                line = self.q.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            self.all.append(line)
-            if needle in line:
-                return line
-        return None
-
-
 def test_mavproxy_connects_watches_and_reads_and_sets_parameters(tmp_path):  # 28 = 24 gains + 4 noise levels
     port = free_udp_port()
-    env = dict(os.environ, HOME=str(tmp_path))
-    mp = subprocess.Popen(
-        [sys.executable, MAVPROXY, f"--master=udpin:127.0.0.1:{port}", "--no-state", "--mav20",
-         "--dialect=common", f"--default-modules={MODULES}", "--cmd=watch HEARTBEAT ATTITUDE"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path, env=env,
-    )
+    mp = start_mavproxy(f"udpin:127.0.0.1:{port}", tmp_path, tmp_path, "--cmd=watch HEARTBEAT ATTITUDE")
     sim = None
     try:
         out = Lines(mp.stdout)

@@ -4,12 +4,8 @@ key file, and every frame it sent passed the emulator's signature check."""
 
 from __future__ import annotations
 
-import os
-import queue
 import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -18,36 +14,10 @@ from MAVProxy.modules.mavproxy_signing import SigningModule
 from gcs.errors import LinkError
 from gcs.link.passphrase import key_from_passphrase
 from protocols.signing import passphrase_key
+from tests.mavproxy_helpers import Lines, start_mavproxy
 from tests.processes import ROOT, start_emulator_udp, stop_with_stats
 
 PASSPHRASE = "correct-horse-battery-staple-42"
-MAVPROXY = str(Path(sys.executable).with_name("mavproxy.py"))
-MODULES = "link,signing,log,wp,param,mode,misc,cmdlong,battery,output"  # no terrain: it goes online
-
-
-class Lines:
-    """MAVProxy's output lines, read by a thread; ``wait_for`` a line containing a text."""
-
-    def __init__(self, stream) -> None:
-        self.q: queue.Queue = queue.Queue()
-        self.all: list[str] = []
-        threading.Thread(target=self._pump, args=(stream,), daemon=True).start()
-
-    def _pump(self, stream) -> None:
-        for line in stream:
-            self.q.put(line.rstrip("\n"))
-
-    def wait_for(self, needle: str, timeout_s: float) -> str | None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                line = self.q.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            self.all.append(line)
-            if needle in line:
-                return line
-        return None
 
 
 def test_the_key_is_mavproxys_key_for_the_passphrase():
@@ -77,11 +47,7 @@ def test_mavproxy_with_the_passphrase_reads_the_parameters_of_a_signed_emulator(
     keys = home / ".mavproxy" / "signing.keys"  # MAVProxy's per-device passphrases: "HOST:PORT PASSPHRASE"
     keys.write_text(f"127.0.0.1:{port} {PASSPHRASE}\n")
     keys.chmod(0o600)
-    mp = subprocess.Popen(
-        [sys.executable, MAVPROXY, f"--master=udpout:127.0.0.1:{port}", "--no-state", "--mav20", "--dialect=common",
-         f"--default-modules={MODULES}"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-        env=dict(os.environ, HOME=str(home)))
+    mp = start_mavproxy(f"udpout:127.0.0.1:{port}", tmp_path, home)
     try:
         out = Lines(mp.stdout)
         assert out.wait_for("Detected vehicle 1:1", 30) is not None, out.all[-20:]
@@ -107,11 +73,7 @@ def test_mavproxy_without_the_passphrase_gets_nothing_from_a_signed_emulator(tmp
     emu, port = start_emulator_udp("--mode", "realtime", "--sensing", "perfect", "--key-file", str(key))
     home = tmp_path / "home"
     home.mkdir()
-    mp = subprocess.Popen(
-        [sys.executable, MAVPROXY, f"--master=udpout:127.0.0.1:{port}", "--no-state", "--mav20", "--dialect=common",
-         f"--default-modules={MODULES}"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-        env=dict(os.environ, HOME=str(home)))
+    mp = start_mavproxy(f"udpout:127.0.0.1:{port}", tmp_path, home)
     try:
         out = Lines(mp.stdout)
         assert out.wait_for("Detected vehicle", 4) is None  # the vehicle stays silent to it
