@@ -33,9 +33,9 @@ def main(count: int = 1000, pace_s: float = 0.001) -> dict:
         try:
             fly = start_fly("tests/faults/short-hop.yaml", out, "--link", f"udp://127.0.0.1:{port}", "--key", str(key))
             wait_for_phase(out, "track", proc=fly)
-            r = subprocess.run([sys.executable, str(ROOT / "tests/security/reflector.py"), str(out / "flight.tlog"),
+            r = subprocess.run([sys.executable, "-m", "tests.security.reflector", str(out / "flight.tlog"),
                                 "127.0.0.1", str(port), "1", "1", str(count), str(pace_s)],
-                               capture_output=True, text=True, check=True)
+                               cwd=ROOT, capture_output=True, text=True, check=True)
             fly.communicate(timeout=180)
         finally:
             stats = stop_with_stats(emu) or {}

@@ -1,7 +1,7 @@
 """An attacker without the key, as a separate local process: read a live flight.tlog, pick the frames one
 side sent (by source system/component id) and send them back to that side, then count what comes back.
 
-    python tests/security/reflector.py TLOG HOST PORT SYSID COMPID COUNT PACE_S
+    python -m tests.security.reflector TLOG HOST PORT SYSID COMPID COUNT PACE_S    (from the project root)
 
 Prints one JSON line: {"sent": N, "got": M} (M = datagrams that reached the attacker's socket).
 """
@@ -13,6 +13,8 @@ import socket
 import sys
 import time
 from pathlib import Path
+
+from tests.security.attack_helpers import send_counting_replies
 
 SIGNED = 0x01  # MAVLink 2 incompat flag: the frame carries a 13-byte signature
 
@@ -41,28 +43,10 @@ def main(argv: list[str]) -> int:
         frames = frames_from(Path(tlog).read_bytes(), (int(sysid), int(compid)))
         time.sleep(0.05)
     frames = frames[-int(count):]
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    sock.setblocking(False)
-    got = 0
-    for f in frames:
-        sock.sendto(f, (host, int(port)))
-        time.sleep(float(pace_s))
-        try:
-            while True:
-                sock.recv(4096)
-                got += 1
-        except BlockingIOError:
-            pass
-    sock.settimeout(0.5)
-    try:
-        while True:
-            sock.recv(4096)
-            got += 1
-    except TimeoutError:
-        pass
-    sock.close()
-    print(json.dumps({"sent": len(frames), "got": got}))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        sent, got = send_counting_replies(sock, frames, (host, int(port)), float(pace_s), quiet_s=0.5)
+    print(json.dumps({"sent": sent, "got": got}))
     return 0
 
 

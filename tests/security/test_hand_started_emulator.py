@@ -9,7 +9,6 @@ import socket
 import stat
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ import numpy as np
 from protocols.mavlink_dialect import new_codec
 from tests.faults.fault_helpers import start_fly, summary
 from tests.processes import ROOT, stop_with_stats
+from tests.security.attack_helpers import send_counting_replies
 
 EMU = ("--start", "airborne", "--start-position", "0,0,1", "--sensing", "perfect")
 
@@ -34,22 +34,10 @@ def start(*args: str) -> tuple[subprocess.Popen, int, str]:
 def full_thrust_for(port: int, n: int = 100) -> tuple[int, int]:
     """n unsigned full-thrust setpoints, 10 ms apart (1 s), from another local socket; (sent, datagrams back)."""
     plain = new_codec(255, 190)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.setblocking(False)
-    sent = got = 0
-    for _ in range(n):
-        sock.sendto(bytes(plain.set_attitude_target_encode(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 1.0).pack(plain)),
-                    ("127.0.0.1", port))
-        sent += 1
-        time.sleep(0.01)
-        try:
-            while True:
-                sock.recv(4096)
-                got += 1
-        except BlockingIOError:
-            pass
-    sock.close()
-    return sent, got
+    full = (bytes(plain.set_attitude_target_encode(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 1.0).pack(plain))
+            for _ in range(n))  # encoded as sent: each with the next sequence number
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        return send_counting_replies(sock, full, ("127.0.0.1", port), 0.01)
 
 
 def test_by_default_a_generated_key_refuses_full_thrust_from_another_process(tmp_path):

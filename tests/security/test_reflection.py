@@ -20,18 +20,18 @@ import pytest
 from protocols.signing import SigningState, new_secure_codec
 from tests.faults.fault_helpers import make_key, start_fly, summary, wait_for_phase
 from tests.processes import ROOT, start_emulator_udp, stop_with_stats
+from tests.security.attack_helpers import EMU_LOCKSTEP, free_udp_port, udpout_emulator
 
-EMU = ("--mode", "lockstep", "--sensing", "perfect", "--start", "airborne", "--start-position", "0,0,0",
-       "--floor-z", "-1", "--seed", "2")
+EMU = EMU_LOCKSTEP
 REFLECTED = 150  # frames the attacker sends back
 INSIDER = 12  # signed frames from a keyed sender that is not the paired ground station
 
 
 def reflect(tlog: Path, port: int, src: tuple[int, int], count: int = REFLECTED, pace_s: float = 0.001) -> dict:
     """Run the attacker process (tests/security/reflector.py); its {"sent", "got"}."""
-    r = subprocess.run([sys.executable, str(ROOT / "tests/security/reflector.py"), str(tlog), "127.0.0.1", str(port),
+    r = subprocess.run([sys.executable, "-m", "tests.security.reflector", str(tlog), "127.0.0.1", str(port),
                         str(src[0]), str(src[1]), str(count), str(pace_s)],
-                       capture_output=True, text=True, timeout=60, check=True)
+                       cwd=ROOT, capture_output=True, text=True, timeout=60, check=True)
     return json.loads(r.stdout)
 
 
@@ -124,15 +124,10 @@ def test_a_udpin_ground_station_refuses_its_own_reflected_frames(tmp_path):
     """udpin replies to the last sender: the ground station's own signed frames sent back to it from the
     live tlog are refused (own id), never make the attacker its peer, and the flight completes."""
     key = make_key(tmp_path)
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    gport = probe.getsockname()[1]
-    probe.close()
-    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim", "--connect", f"udpout:127.0.0.1:{gport}", *EMU,
-                            "--key-file", str(key)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    gport = free_udp_port()
+    emu = udpout_emulator(gport, key)
     out = tmp_path / "f"
     try:
-        assert emu.stdout.readline().startswith("READY")
         proc = start_fly("missions/paper.yaml", out, "--link", f"udpin://127.0.0.1:{gport}", "--lockstep",
                          "--key", str(key))
         wait_for_phase(out, "track", proc=proc)

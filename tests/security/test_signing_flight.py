@@ -23,9 +23,9 @@ from protocols.signing import new_secure_codec, signing_timestamp
 from tests.faults.fault_helpers import make_key, start_fly, summary, wait_for_phase
 from tests.processes import start_emulator_udp as start_emulator
 from tests.processes import stop_with_stats as stop_emulator
+from tests.security.attack_helpers import EMU_LOCKSTEP, free_udp_port, send_counting_replies, udpout_emulator
 
-EMU = ("--mode", "lockstep", "--sensing", "perfect", "--start", "airborne", "--start-position", "0,0,0",
-       "--floor-z", "-1", "--seed", "2")
+EMU = EMU_LOCKSTEP
 
 
 def forge_future(frame: bytes, ahead: int = 3600 * 100_000) -> bytes:
@@ -182,19 +182,8 @@ def test_replays_after_a_restart_are_refused(key_dir, baseline):
     assert len(old) > 2000
     emu, port = start_emulator(*EMU, "--key-file", str(key))
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.settimeout(0.5)
-    got = 0
-    try:
-        for i, f in enumerate(old):
-            sock.sendto(f, ("127.0.0.1", port))
-            if i % 50 == 49:
-                time.sleep(0.005)  # paced: the vehicle's receive buffer must not overflow
-        try:
-            while True:
-                sock.recv(4096)
-                got += 1
-        except TimeoutError:
-            pass
+    try:  # paced, 5 ms after every 50: the vehicle's receive buffer must not overflow
+        _, got = send_counting_replies(sock, old, ("127.0.0.1", port), 0.005, every=50, quiet_s=0.5)
     finally:
         sock.close()
         stats = stop_emulator(emu)
@@ -308,19 +297,14 @@ def test_a_rogue_sender_cannot_take_over_a_udpin_ground_station(tmp_path):
     """udpin replies to the last sender; with signing only an authenticated sender becomes the peer, so
     unsigned datagrams from a rogue socket are refused and get no setpoints, and the flight completes."""
     key = make_key(tmp_path)
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    gport = probe.getsockname()[1]
-    probe.close()
-    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim", "--connect", f"udpout:127.0.0.1:{gport}", *EMU,
-                            "--key-file", str(key)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    gport = free_udp_port()
+    emu = udpout_emulator(gport, key)
     out = tmp_path / "f"
     rogue = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rogue.settimeout(0.002)
     plain = new_codec(1, 1)
     got = sent = 0
     try:
-        assert emu.stdout.readline().startswith("READY")
         fly = start_fly("missions/paper.yaml", out, "--link", f"udpin://127.0.0.1:{gport}", "--lockstep",
                         "--key", str(key))
         wait_for_phase(out, "track", proc=fly)

@@ -1,0 +1,79 @@
+"""What the security tests share: an emulator that connects out to a udpin ground station, and a local
+socket that sends datagrams (an attacker, a replayer) and counts every datagram that comes back."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+from tests.processes import ROOT
+
+# the lockstep vehicle the signed flights fly: starts in the air at the origin, floor 1 m below, seed 2
+EMU_LOCKSTEP = ("--mode", "lockstep", "--sensing", "perfect", "--start", "airborne", "--start-position", "0,0,0",
+                "--floor-z", "-1", "--seed", "2")
+
+
+def free_udp_port() -> int:
+    """A loopback UDP port free a moment ago (for a process that must be told its port before it binds)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def udpout_emulator(gcs_port: int, key: Path, *extra: str) -> subprocess.Popen:
+    """firmware_sim (EMU_LOCKSTEP, signed with key) connecting out to a udpin ground station on gcs_port;
+    returned once it printed READY."""
+    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim", "--connect", f"udpout:127.0.0.1:{gcs_port}",
+                            *EMU_LOCKSTEP, "--key-file", str(key), *extra], cwd=ROOT,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = emu.stdout.readline()
+    if not line.startswith("READY"):
+        emu.kill()
+        emu.wait()
+        raise AssertionError(f"no READY line from the emulator: {line!r} {emu.stderr.read()}")
+    return emu
+
+
+def replies_now(sock: socket.socket) -> int:
+    """Datagrams already waiting on sock (read without blocking)."""
+    sock.setblocking(False)
+    n = 0
+    try:
+        while True:
+            sock.recv(4096)
+            n += 1
+    except BlockingIOError:
+        return n
+
+
+def replies_until_quiet(sock: socket.socket, quiet_s: float = 0.5) -> int:
+    """Datagrams that arrive until none has for quiet_s."""
+    sock.settimeout(quiet_s)
+    n = 0
+    try:
+        while True:
+            sock.recv(4096)
+            n += 1
+    except TimeoutError:
+        return n
+
+
+def send_counting_replies(sock: socket.socket, datagrams: Iterable[bytes], target: tuple[str, int],
+                          pace_s: float, every: int = 1, quiet_s: float | None = None) -> tuple[int, int]:
+    """Send each datagram to target, sleeping pace_s after every ``every`` of them and counting replies as
+    they come (then, with quiet_s, until none came for quiet_s). (sent, replies)."""
+    sent = got = 0
+    for d in datagrams:
+        sock.sendto(d, target)
+        sent += 1
+        if sent % every == 0:
+            time.sleep(pace_s)
+            got += replies_now(sock)
+    got += replies_now(sock)
+    if quiet_s is not None:
+        got += replies_until_quiet(sock, quiet_s)
+    return sent, got
