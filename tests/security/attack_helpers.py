@@ -40,25 +40,25 @@ def udpout_emulator(gcs_port: int, key: Path, *extra: str) -> subprocess.Popen:
 
 def replies_now(sock: socket.socket) -> int:
     """Datagrams already waiting on sock (read without blocking)."""
-    sock.setblocking(False)
-    n = 0
-    try:
-        while True:
-            sock.recv(4096)
-            n += 1
-    except BlockingIOError:
-        return n
+    return _count_replies(sock, None)
 
 
 def replies_until_quiet(sock: socket.socket, quiet_s: float = 0.5) -> int:
     """Datagrams that arrive until none has for quiet_s."""
-    sock.settimeout(quiet_s)
+    return _count_replies(sock, quiet_s)
+
+
+def _count_replies(sock: socket.socket, quiet_s: float | None) -> int:
+    if quiet_s is None:
+        sock.setblocking(False)
+    else:
+        sock.settimeout(quiet_s)
     n = 0
     try:
         while True:
             sock.recv(4096)
             n += 1
-    except TimeoutError:
+    except (BlockingIOError, TimeoutError):
         return n
 
 
