@@ -1,7 +1,10 @@
 """A subscriber in its own process: connects to a publisher on 127.0.0.1:PORT and logs what it receives.
 
 Prints READY once subscribed, then writes one JSON line per message to OUT (kind, vehicle, decoded
-fields, receive time in ns of CLOCK_MONOTONIC) until the event ("phase", "done") arrives or a timeout.
+fields, receive time in ns of CLOCK_MONOTONIC) until the event ("phase", "done") arrives (and, given
+EXPECT_TICKS, that many ticks: ticks and events travel on different keys, in no common order) or a timeout.
+
+    python bus_subscriber_proc.py PORT OUT TIMEOUT_S [EXPECT_TICKS]
 Uses only protocols.bus and zenoh, as a third-party subscriber would.
 """
 
@@ -17,7 +20,7 @@ import zenoh
 from protocols import bus
 
 
-def main(port: int, out: str, timeout_s: float) -> int:
+def main(port: int, out: str, timeout_s: float, expect_ticks: int | None = None) -> int:
     conf = zenoh.Config.from_json5(json.dumps({
         "mode": "peer", "listen": {"endpoints": []}, "connect": {"endpoints": [f"tcp/127.0.0.1:{port}"]},
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
@@ -25,6 +28,7 @@ def main(port: int, out: str, timeout_s: float) -> int:
     lines = []
     bad = []
     done = []
+    ticks = []
 
     def on_sample(sample: zenoh.Sample) -> None:
         t_rx = time.monotonic_ns()
@@ -35,6 +39,8 @@ def main(port: int, out: str, timeout_s: float) -> int:
             bad.append(str(exc))
             return
         lines.append({"kind": kind, "vehicle": vid, "t_rx_ns": t_rx, "value": dataclasses.asdict(value)})
+        if kind == "tick":
+            ticks.append(True)
         if kind == "event" and value.kind == "phase" and value.message == "done":
             done.append(True)
 
@@ -42,9 +48,10 @@ def main(port: int, out: str, timeout_s: float) -> int:
         sub = session.declare_subscriber(f"{bus.KEY_ROOT}/*/*", on_sample)
         print("READY", flush=True)
         deadline = time.monotonic() + timeout_s
-        while not done and time.monotonic() < deadline:
+        while not (done and (expect_ticks is None or len(ticks) >= expect_ticks)) and time.monotonic() < deadline:
             time.sleep(0.01)
-        time.sleep(0.2)  # ticks and events travel on different keys: let the last ticks land
+        if expect_ticks is None:
+            time.sleep(0.2)  # ticks and events travel on different keys: let the last ticks land
         sub.undeclare()
     with open(out, "w") as f:
         for ln in lines:
@@ -54,4 +61,4 @@ def main(port: int, out: str, timeout_s: float) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(int(sys.argv[1]), sys.argv[2], float(sys.argv[3])))
+    sys.exit(main(int(sys.argv[1]), sys.argv[2], float(sys.argv[3]), *(int(a) for a in sys.argv[4:5])))

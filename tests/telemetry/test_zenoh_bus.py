@@ -64,8 +64,8 @@ def test_user_json5_file_and_a_port_in_use(tmp_path, port):
 def test_subscriber_process_receives_every_sample_in_order(port, flight, tmp_path):
     out = tmp_path / "received.jsonl"
     with ZenohPublisher(TelemetryConfig.loopback_publisher(port), "cf1") as pub:
-        child = subprocess.Popen([sys.executable, str(PROC), str(port), str(out), "60"], cwd=ROOT,
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        child = subprocess.Popen([sys.executable, str(PROC), str(port), str(out), "60", str(len(flight.ticks))],
+                                 cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                  env={**os.environ, "PYTHONPATH": str(ROOT)})
         try:
             assert child.stdout.readline().strip() == "READY"
