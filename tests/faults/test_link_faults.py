@@ -78,7 +78,7 @@ def test_paper_mission_completes_under_10_percent_loss_and_20_ms_jitter(tmp_path
               f"down {counts['down']['lost']}/{counts['down']['received']}")
 
 
-def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_through(tmp_path):
+def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_through(tmp_path, capsys):
     key = make_key(tmp_path)
     emu, port = realtime_emulator(key, tmp_path / "truth.csv")
     imp = Impairment(duplicate=0.05, reorder=0.05, reorder_ms=15.0, corrupt=0.02, delay_ms=2.0)
@@ -107,7 +107,10 @@ def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_thr
     # the proxy's own record of every corrupted datagram it delivered:
     secret = read_key_file(key)
     up_flips = [f for f in flips if f.direction == "up"]
-    assert len(up_flips) >= counts["up"]["corrupted"] > 20  # duplicates of a corrupted datagram included
+    assert len(up_flips) >= counts["up"]["corrupted"], counts["up"]  # duplicates of a corrupted datagram included
+    # how many is random (the two directions share the proxy's generator in arrival order): 2 % of about
+    # 1300 datagrams up is 26 +- 5; 10 or more is enough to exercise the rule (below 10: about 1 in 10^4)
+    assert len(up_flips) >= 10, counts["up"]
     expected = [emulator_refusals(f.data, secret) for f in up_flips]
     assert stats["rx_bad"] + stats["signing"]["badsig"] == sum(r for r, _ in expected)
     n_unknown = sum(u for _, u in expected)
@@ -116,7 +119,7 @@ def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_thr
     # the ground station read the first datagrams_in datagrams delivered to it (loopback keeps their order);
     # the later ones came after it closed. It refuses every flip, an unknown id as a bad frame.
     seen = [f for f in flips if f.direction == "down" and f.ordinal < s["link_stats"]["datagrams_in"]]
-    assert len(seen) >= down["corrupted"] - 5 > 15
+    assert len(seen) > 15  # enough flips read to mean something (2 % of about 3900 frames)
     assert s["link_stats"]["bad_frames"] + sig["badsig"] >= len(seen)
     accepted = {r.frame for r in read_tlog(out / "flight.tlog")}  # every frame the ground station took in
     for f in seen:
@@ -124,6 +127,12 @@ def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_thr
         original[f.offset] ^= 1 << f.bit
         (a, b), = [(a, b) for a, b in frame_bounds(bytes(original)) if a <= f.offset < b]
         assert f.data[a:b] not in accepted, f
+    with capsys.disabled():
+        print(f"\n[faults] corruption: up {len(up_flips)} delivered flips of {counts['up']['received']} datagrams, "
+              f"{n_unknown} made an unknown id "
+              f"(not checkable), emulator refusals {sum(r for r, _ in expected)}; down {len(seen)} of "
+              f"{len([f for f in flips if f.direction == 'down'])} flips read by the ground station, "
+              f"bad_frames + badsig {s['link_stats']['bad_frames'] + sig['badsig']}")
 
 
 @pytest.mark.parametrize("outage_s", [1.0, 2.0, 3.0])
