@@ -109,7 +109,7 @@ def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_thr
     up_flips = [f for f in flips if f.direction == "up"]
     assert len(up_flips) >= counts["up"]["corrupted"], counts["up"]  # duplicates of a corrupted datagram included
     # how many is random (the two directions share the proxy's generator in arrival order): 2 % of about
-    # 1300 datagrams up is 26 +- 5; 10 or more is enough to exercise the rule (below 10: about 1 in 10^4)
+    # 1300 datagrams up is 26 +- 5; 10 or more is enough to exercise the rule (below 10: 1 in 10^4)
     assert len(up_flips) >= 10, counts["up"]
     expected = [emulator_refusals(f.data, secret) for f in up_flips]
     assert stats["rx_bad"] + stats["signing"]["badsig"] == sum(r for r, _ in expected)
