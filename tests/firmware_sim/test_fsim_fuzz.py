@@ -2,6 +2,7 @@
 
 import math
 import struct
+import time
 
 import numpy as np
 import pytest
@@ -170,6 +171,14 @@ def test_fuzz_over_real_udp_then_fly():
         for i in range(3000):
             frames = valid_frames(rng, target_system=3)
             sock.sendto(mutate(rng, frames[i % len(frames)]), addr)
+            if i % 100 == 99:
+                # flow control: a TIMESYNC answered means the vehicle has read everything sent before it (one
+                # socket, in order), so a loaded vehicle never has fuzz dropped by a full receive buffer
+                ts1 = 10**15 + i
+                c.mav.timesync_send(0, ts1)
+                deadline = time.monotonic() + 10.0
+                while (m := c.wait("TIMESYNC", 1.0)) is None or m.ts1 != ts1:
+                    assert time.monotonic() < deadline, f"no TIMESYNC answer after {i + 1} fuzz datagrams"
         c.drain(0.3)
         c.step(thrust16=0)
         for _ in range(60):  # lockstep: SYS_STATUS falls due at 2 Hz of sim time
