@@ -335,6 +335,7 @@ def _run_mavlink(opts: RunOptions, key: VehicleKey) -> int:
             signing.save()
         c = ep.counters  # a second stdout line at exit: what came in and what was refused
         stats = {"rx_messages": c.rx_messages, "rx_bad": c.rx_bad, "rx_foreign": c.rx_foreign,
+                 "rx_ignored": c.rx_ignored,
                  "setpoints": c.setpoints, "sig_refused": c.rx_sig_refused, "own_id_refused": c.rx_own_id,
                  "unpaired_refused": c.rx_unpaired, "handler_errors": c.rx_handler_errors,
                  "setpoints_rejected": c.setpoints_rejected,

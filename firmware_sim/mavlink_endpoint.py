@@ -9,9 +9,11 @@ Time modes:
 - ``realtime``: the vehicle follows the (speed-scaled) wall clock; streams go at their rates in
   simulated time; a setpoint is applied at the moment it is received.
 
-Every datagram is parsed on its own. Bad frames (CRC, truncated, unknown message id) are counted in
-``counters.rx_bad``; well-formed frames for another system, or setpoints that fail to decode, are
-counted and dropped. Nothing a peer sends can raise out of ``handle_datagram``.
+Every datagram is parsed on its own. Bad frames (CRC, truncated) are counted in ``counters.rx_bad``; a
+frame whose message id is outside the dialect cannot have its CRC checked (pymavlink returns it as
+unknown) and is counted in ``rx_ignored`` with the types the vehicle does not handle; well-formed frames
+for another system, or setpoints that fail to decode, are counted and dropped. Nothing a peer sends can
+raise out of ``handle_datagram``.
 
 Own ids and pairing (docs/security.md):
 - A frame that carries the vehicle's own (sysid, compid), signed or not, is its own frame reflected
@@ -69,9 +71,9 @@ class Counters:
 
     rx_datagrams: int = 0
     rx_messages: int = 0  # well-formed frames
-    rx_bad: int = 0  # malformed, truncated, bad CRC, unknown id
+    rx_bad: int = 0  # malformed, truncated, bad CRC
     rx_foreign: int = 0  # well-formed but addressed to another system
-    rx_ignored: int = 0  # well-formed message types the vehicle does not handle
+    rx_ignored: int = 0  # message types the vehicle does not handle, and ids outside the dialect
     rx_handler_errors: int = 0  # a well-formed frame whose content could not be used
     rx_sig_refused: int = 0  # refused by MAVLink 2 signing: unsigned, bad signature or replayed
     rx_own_id: int = 0  # carried the vehicle's own (sysid, compid): a reflected frame, refused
