@@ -65,9 +65,6 @@ def cmd_fly(args: argparse.Namespace) -> int:
     from gcs.mission.fleet import is_fleet_file
     from gcs.runtime.fly import FlyRequest, fly
 
-    if is_fleet_file(args.mission):
-        raise GcsError(f"{args.mission}: a fleet mission (a vehicles list); gcs fly flies one vehicle and flying a "
-                       f"fleet is not supported yet: plan it with `gcs plan {args.mission} --out DIR`")
     request = FlyRequest(
         mission_path=args.mission, link_url=args.link, out_dir=args.out, seed=args.seed,
         sensing="perfect" if args.perfect_sensing else "loco", range_noise_std_m=args.range_noise_std,
@@ -77,6 +74,10 @@ def cmd_fly(args: argparse.Namespace) -> int:
         zenoh_connect=tuple(args.zenoh_connect), dashboard=args.dashboard, rrd=args.rrd,
         wait_dashboard_s=args.wait_dashboard, serve_ports=(args.grpc_port, args.web_port),
     )
+    if is_fleet_file(args.mission):  # a fleet mission: every vehicle in lockstep (gcs/runtime/fleet_fly.py)
+        from gcs.runtime.fleet_fly import fly_fleet
+
+        return fly_fleet(request, progress=lambda line: print(line, flush=True))
     return fly(request, progress=lambda line: print(line, flush=True))
 
 

@@ -47,6 +47,7 @@ tracker:
     z: {k1: 2, k2: 3}
 flight:
   hover_s: 5
+  thrust_scale: model           # cf3's plan peaks at 16.4 m/s^2: over s_min = 0.8 of the estimate it would pass full thrust
 vehicle:                        # shared by every vehicle (a vehicle's own `vehicle:` keys override these)
   mass_kg: 0.03166
   start: airborne

@@ -108,7 +108,7 @@ class SitlOptions:
         args = [
             self.python, "-m", "firmware_sim", "--listen", "udpin:127.0.0.1:0",
             "--seed", str(self.seed), "--mode", self.mode, "--sensing", self.sensing,
-            "--start", self.start, "--start-position", f"{x!r},{y!r},{z!r}",
+            "--start", self.start, f"--start-position={x!r},{y!r},{z!r}",
         ]
         if self.mode == "lockstep":
             args += ["--step-ms", str(self.step_ms)]

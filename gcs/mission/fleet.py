@@ -39,7 +39,8 @@ FLEET_TOP_KEYS = {
     "vehicle": False,
     "room": False,
 }
-FLEET_KEYS = {"separation_m": False, "separation_refine": False}
+FLEET_KEYS = {"separation_m": False, "separation_refine": False, "on_vehicle_fault": False}
+FAULT_POLICIES = ("land_all", "continue")  # what the other vehicles do when one has a fault (docs/mission-file.md)
 VEHICLE_ENTRY_KEYS = {"id": True, "system_id": True, "waypoints": True, "vehicle": False, "link": False}
 FLEET_LINK_KEYS = {"url": False, "key_file": False, "crazyradio": False}
 DEFAULT_SEPARATION_M: Vec3 = (0.12, 0.12, 0.3)  # Crazyswarm's downwash ellipsoid (Hoenig et al. 2018)
@@ -72,6 +73,7 @@ class FleetSettings:
 
     separation_m: Vec3 = DEFAULT_SEPARATION_M  # radii of the separation ellipsoid: ||(p_i - p_j) / r|| >= 1
     separation_refine: int = DEFAULT_SEPARATION_REFINE  # position knot intervals split this many times
+    on_vehicle_fault: str = "land_all"  # a vehicle's failsafe or abort: the others land (land_all) or go on
 
 
 @dataclass(frozen=True)
@@ -124,7 +126,10 @@ def _fleet_settings(ck: Checker, node: Node) -> FleetSettings:
     refine = d.separation_refine
     if "separation_refine" in f:
         refine = ck.integer(f["separation_refine"], "fleet.separation_refine", 1, 8)
-    return FleetSettings(separation_m=sep, separation_refine=refine)
+    policy = d.on_vehicle_fault
+    if "on_vehicle_fault" in f:
+        policy = ck.string(f["on_vehicle_fault"], "fleet.on_vehicle_fault", FAULT_POLICIES)
+    return FleetSettings(separation_m=sep, separation_refine=refine, on_vehicle_fault=policy)
 
 
 def _link(ck: Checker, node: Node, path: str) -> tuple[LinkSettings, str | None]:
@@ -164,6 +169,10 @@ def parse_fleet(text: str, source: str = "<memory>") -> Fleet:
     rate_hz, eps_c_deg, yaw_rate_deg_s, gains = loader._tracker(ck, top["tracker"], eps_d_deg=eps_d_deg)
     flight = ck.mapping(top["flight"], "flight", loader.FLIGHT_KEYS)
     hover_s = ck.number(flight["hover_s"], "flight.hover_s", lo=0.0, lo_open=False, unit=" s")
+    max_err = (ck.number(flight["max_position_error_m"], "flight.max_position_error_m", lo=0.0, hi=100.0, unit=" m")
+               if "max_position_error_m" in flight else Mission.max_position_error_m)
+    thrust_scale = (ck.string(flight["thrust_scale"], "flight.thrust_scale", ("estimate", "model"))
+                    if "thrust_scale" in flight else Mission.thrust_scale)
     room = loader._room(ck, top["room"]) if "room" in top else RoomSettings()
     items = ck.sequence(top["vehicles"], "vehicles", "a list of vehicles (id, system_id, waypoints, ...)")
     if not 1 <= len(items) <= MAX_VEHICLES:
@@ -174,6 +183,7 @@ def parse_fleet(text: str, source: str = "<memory>") -> Fleet:
         eps_d=math.radians(eps_d_deg), delta_g_m_s2=delta_g, thrust_limit_m_s2=thrust_limit, gains=gains,
         eps_c=None if eps_c_deg is None else math.radians(eps_c_deg), boundary=boundary, spline=spline,
         rate_hz=rate_hz, hover_s=hover_s, yaw_rate_r=math.radians(yaw_rate_deg_s), room=room, g=g, source=source,
+        max_position_error_m=max_err, thrust_scale=thrust_scale,
     )
     vehicles: list[FleetVehicle] = []
     seen_id: dict[str, int] = {}

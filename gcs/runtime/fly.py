@@ -204,13 +204,27 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
-def fly(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
-    """Plan and fly a mission; returns the process exit code (0 = completed)."""
+@dataclass(frozen=True)
+class VehicleSlot:
+    """One vehicle of a fleet flight (gcs/runtime/fleet_fly.py): what the fleet gives the single flight
+    instead of reading and planning the mission itself. None of these exist for `gcs fly M.yaml`."""
+
+    mission: Any  # the vehicle's Mission (gcs/mission/fleet.py)
+    result: Any  # its PlanResult from the joint plan (separation certified)
+    clock: Clock  # its view of the fleet's one lockstep clock
+    interrupted: Callable[[], bool]  # the fleet's policy asks this vehicle to land
+    sinks: tuple[Any, ...] = ()  # more tick/event sinks (the fleet watches faults and positions)
+    system_id: int | None = None  # sitl: the emulator's MAVLink system id
+    on_summary: Callable[[dict[str, Any]], None] = lambda _s: None
+
+
+def fly(request: FlyRequest, progress: Callable[[str], None] = print, slot: VehicleSlot | None = None) -> int:
+    """Plan and fly a mission; returns the process exit code (0 = completed). slot: one vehicle of a fleet."""
     with tempfile.TemporaryDirectory(prefix="gcs-fly-") as tmp:  # mode 0700: the ephemeral key lives here
-        return _fly(request, progress, Path(tmp))
+        return _fly(request, progress, Path(tmp), slot)
 
 
-def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int:
+def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: VehicleSlot | None = None) -> int:
     from gcs.link.mavlink_link import open_link
     from gcs.link.sitl import SitlOptions
     from gcs.link.url import parse_link_url
@@ -219,7 +233,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     if not (math.isfinite(request.connect_timeout_s) and 0 < request.connect_timeout_s <= 3600):
         raise LinkError(f"--connect-timeout {request.connect_timeout_s!r} must be a number of seconds in (0, 3600], "
                         "e.g. 10")
-    mission = load_mission(request.mission_path)
+    mission = slot.mission if slot is not None else load_mission(request.mission_path)
     url = request.link_url or mission.link.url
     spec = parse_link_url(url)
     is_sitl = spec.scheme == "sitl"
@@ -249,7 +263,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     if lockstep and abs(step_ms - round(step_ms)) > 1e-9:
         raise MissionError(f"{mission.source}: tracker.rate_hz = {mission.rate_hz:g} gives a lockstep step of "
                            f"{step_ms:g} ms; use a rate that divides 1000 (e.g. 50, 100, 200)")
-    result = plan_mission(mission)
+    result = slot.result if slot is not None else plan_mission(mission)
     if not result.ok:
         raise GcsError(f"{mission.source}: the plan fails its dense check ({result.report.dense.violations[0]}); "
                        "see `gcs plan` for the report")
@@ -279,6 +293,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     figures = FlightFigures(period_s=1.0 / mission.rate_hz, iae_start_s=reference.t0_s, iae_end_s=reference.tf_s,
                             eps_c=design.eps_c, thrust_limit_m_s2=design.thrust_limit_m_s2, U=design.U)
     clock: Clock = LockstepClock() if lockstep else WallClock()
+    if slot is not None:
+        clock = slot.clock
     outcome = Outcome(exit_code=1, reason="error: the flight did not start")
     link = None
     runner = None
@@ -322,8 +338,10 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
             link_log.write(folder)
 
         with sigint_flag() as interrupted:
-            runner = FlightRunner(link, profile, tracker, clock, options, figures, sinks=[*sinks.sinks, link_log],
-                                  progress=progress, interrupted=interrupted, checkpoint=checkpoint,
+            stop = interrupted if slot is None else (lambda: interrupted() or slot.interrupted())
+            runner = FlightRunner(link, profile, tracker, clock, options, figures,
+                                  sinks=[*sinks.sinks, link_log, *(slot.sinks if slot else ())],
+                                  progress=progress, interrupted=stop, checkpoint=checkpoint,
                                   scale_config=scale_config)
             outcome = runner.run()
     except GcsError as exc:
@@ -343,6 +361,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         _write_events(folder, runner)
         link_log.write(folder)
         make_files_private(folder)
+        if slot is not None:
+            slot.on_summary(summary)
     progress(console_line(summary))
     return int(summary["exit_code"])
 

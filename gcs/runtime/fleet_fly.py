@@ -1,0 +1,260 @@
+"""`gcs fly FLEET.yaml`: every vehicle of a fleet flown by the single flight (gcs/runtime/fly.py), in lockstep.
+
+One runner per vehicle, each its own thread, link, emulator process (sitl), record FLIGHT/<id>/ (exactly
+a single flight's folder) and telemetry key (its vehicle id). What couples them:
+
+- the joint plan (gcs/planning/fleet.py): separation certified for every time, each vehicle's plan.json
+  is its share of it;
+- one lockstep clock (gcs/runtime/fleet_clock.py): no vehicle is stepped past another still flying;
+- the fault policy ``fleet.on_vehicle_fault``: a vehicle's own fault (a failsafe event: link loss,
+  tracking-error abort, vehicle restart; or a preflight error) makes that vehicle land by its own
+  failsafe; with ``land_all`` (the default) every other vehicle is asked to land from where it is, with
+  ``continue`` the others fly on;
+- the shared-link budget (gcs/link/fleet_budget.py), refused before anything is planned or flown.
+
+FLIGHT/fleet.json (docs/flight-record.md, "Fleet flights"): per vehicle the verdict, IAE and exit reason,
+the fleet's verdict, and per pair the certified minimum separation and the measured one (from the
+estimates each vehicle reported and, for sitl, from the emulators' truth.csv), on the vehicles' common
+time stamps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.errors import GcsError, LinkError
+from gcs.runtime.fleet_clock import FleetClock
+from gcs.runtime.fly import FlyRequest, VehicleSlot, flight_dir, fly, sigint_flag
+from gcs.runtime.private_folder import make_files_private, make_private_folder
+from gcs.runtime.sample import FlightEvent, TickSample
+
+FLEET_VERSION = 1
+FAULT_KINDS = ("failsafe", "error")  # a vehicle's event of these kinds is its fault
+UNFLOWN = ("unlock", "motors_off")  # ticks of these phases are not flight (the figures leave them out too)
+
+
+class VehicleWatch:
+    """A sink for one vehicle: its estimated positions (vehicle time) and its first fault."""
+
+    def __init__(self, vid: str, on_fault: Callable[[str, FlightEvent], None]) -> None:
+        self.vid = vid
+        self.on_fault = on_fault
+        self.t_ms: list[int] = []
+        self.p_W: list[tuple[float, float, float]] = []
+        self.fault: FlightEvent | None = None
+
+    def publish_tick(self, sample: TickSample) -> None:
+        if sample.phase not in UNFLOWN:
+            self.t_ms.append(round(sample.vehicle_time_s * 1000.0))
+            self.p_W.append(sample.p_W)
+
+    def publish_event(self, event: FlightEvent) -> None:
+        if event.kind in FAULT_KINDS and self.fault is None:
+            self.fault = event
+            self.on_fault(self.vid, event)
+
+    def publish_link(self, _sample: Any) -> None:
+        return None
+
+
+def _pair_min(ta: np.ndarray, pa: np.ndarray, tb: np.ndarray, pb: np.ndarray,
+              r: np.ndarray) -> dict[str, float | None]:
+    """Closest approach of two tracks on their common time stamps: distance, scaled ||(p_b - p_a) / r||, when."""
+    common, ia, ib = np.intersect1d(ta, tb, assume_unique=False, return_indices=True)
+    if len(common) == 0:
+        return {"distance_m": None, "scaled": None, "t_vehicle_s": None, "samples": 0}
+    d = pb[ib] - pa[ia]
+    scaled = np.linalg.norm(d / r, axis=1)
+    k = int(np.argmin(scaled))
+    return {"distance_m": float(np.min(np.linalg.norm(d, axis=1))), "scaled": float(scaled[k]),
+            "t_vehicle_s": float(common[k]) / 1000.0, "samples": len(common)}
+
+
+def _truth_track(folder: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    path = folder / "truth.csv"
+    if not path.exists():
+        return None
+    try:
+        rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (ValueError, IndexError):
+        return None
+    if not len(rows):
+        return None
+    return np.round(rows[:, 0] * 1000.0).astype(np.int64), rows[:, 1:4]
+
+
+def measured_separation(ids: list[str], watches: dict[str, VehicleWatch], folders: dict[str, Path],
+                        r: tuple[float, float, float]) -> dict[tuple[str, str], dict[str, Any]]:
+    """Per pair, the measured closest approach from the estimates and from truth (None where not measured)."""
+    rr = np.asarray(r, dtype=float)
+    est = {v: (np.asarray(watches[v].t_ms, dtype=np.int64), np.asarray(watches[v].p_W, dtype=float).reshape(-1, 3))
+           for v in ids}
+    truth = {v: _truth_track(folders[v]) for v in ids}
+    out: dict[tuple[str, str], dict[str, Any]] = {}
+    for i, a in enumerate(ids):
+        for b in ids[i + 1:]:
+            ta, tb = truth[a], truth[b]
+            # truth is logged for the whole run: keep the times both vehicles flew (their estimate ticks)
+            flown = np.intersect1d(est[a][0], est[b][0])
+            tr = None
+            if ta is not None and tb is not None and len(flown):
+                ka, kb = np.isin(ta[0], flown), np.isin(tb[0], flown)
+                tr = _pair_min(ta[0][ka], ta[1][ka], tb[0][kb], tb[1][kb], rr)
+            out[(a, b)] = {"estimate": _pair_min(*est[a], *est[b], rr), "truth": tr}
+    return out
+
+
+def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
+    """Plan a fleet together and fly every vehicle in lockstep; returns the exit code (0: all completed)."""
+    from gcs.link.fleet_budget import fleet_link_problems
+    from gcs.mission.fleet import load_fleet
+    from gcs.planning.fleet import plan_fleet
+    from gcs.planning.fleet_output import fleet_to_dict
+
+    wall0 = time.monotonic()
+    for given, flag in ((request.link_url, "--link"), (request.dashboard, "--dashboard")):
+        if given:
+            raise LinkError(f"{flag} {given!r}: a fleet mission gives each vehicle its own link (vehicles[i].link) "
+                            f"and has no single dashboard yet; drop {flag}")
+    if request.realtime or request.lockstep is False:
+        raise LinkError("a fleet flies in lockstep only for now (one clock for every emulator); drop --realtime")
+    fleet = load_fleet(request.mission_path)
+    problems = fleet_link_problems(fleet)
+    if problems:  # before planning and before anything flies
+        more = f" (and {len(problems) - 1} more shared links)" if len(problems) > 1 else ""
+        raise LinkError(f"{fleet.source}: {problems[0]}{more}")
+    progress(f"planning {len(fleet.vehicles)} vehicles together (separation "
+             f"{', '.join(f'{x:g}' for x in fleet.settings.separation_m)} m)")
+    res = plan_fleet(fleet)
+    if not res.ok:
+        why = res.report.violations[0] if res.report.violations else "separation not certified"
+        raise GcsError(f"{fleet.source}: the fleet plan fails its check ({why}); see `gcs plan {request.mission_path}`")
+    for v, r in zip(fleet.vehicles, res.results, strict=True):
+        _check_tracker(v.mission, r.design)  # a vehicle that cannot fly refuses the fleet before any flies
+    folder = flight_dir(request, fleet.name)
+    make_private_folder(folder)
+    ids = [v.id for v in fleet.vehicles]
+    clock = FleetClock(ids)
+    policy = fleet.settings.on_vehicle_fault
+    land_all = threading.Event()
+    faults: list[dict[str, Any]] = []
+    lock = threading.Lock()
+
+    def on_fault(vid: str, ev: FlightEvent) -> None:
+        with lock:
+            faults.append({"vehicle": vid, "t_s": ev.t_s, "kind": ev.kind, "message": ev.message})
+        if policy == "land_all":
+            land_all.set()
+
+    watches = {v: VehicleWatch(v, on_fault) for v in ids}
+    summaries: dict[str, dict[str, Any]] = {}
+    errors: dict[str, str] = {}
+    folders = {v: folder / v for v in ids}
+
+    def run(i: int, stop: Callable[[], bool]) -> None:
+        v = fleet.vehicles[i]
+        req = dataclasses.replace(request, mission_path=Path(request.mission_path), out_dir=folders[v.id],
+                                  vehicle_id=v.id, seed=request.seed + i)
+        slot = VehicleSlot(mission=v.mission, result=res.results[i], clock=clock.view(v.id),
+                           interrupted=lambda: land_all.is_set() or stop(),
+                           sinks=(watches[v.id],), system_id=v.system_id,
+                           on_summary=lambda s: summaries.__setitem__(v.id, s))
+        try:
+            fly(req, progress=lambda line: progress(f"{v.id}: {line}"), slot=slot)
+        except GcsError as exc:
+            errors[v.id] = str(exc)
+            on_fault(v.id, FlightEvent(clock.now_of(v.id), "error", str(exc)))
+        except Exception as exc:  # one vehicle's bug: recorded, and the others are not left without a clock
+            errors[v.id] = f"{type(exc).__name__}: {exc}"
+            on_fault(v.id, FlightEvent(clock.now_of(v.id), "error", errors[v.id]))
+        finally:
+            clock.leave(v.id)
+
+    progress(f"flying fleet {fleet.name!r}: {len(ids)} vehicles in lockstep, on a vehicle's fault: {policy}, "
+             f"record in {folder}")
+    with sigint_flag() as interrupted:
+        threads = [threading.Thread(target=run, args=(i, interrupted), name=f"gcs-fly-{vid}", daemon=True)
+                   for i, vid in enumerate(ids)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            while t.is_alive():
+                t.join(0.1)
+    fleet_doc = fleet_summary(fleet, res, ids, summaries, errors, faults, watches, folders, policy,
+                              time.monotonic() - wall0, clock.waits)
+    fleet_doc["plan"] = fleet_to_dict(res, {v: f"{v}/plan.json" for v in ids})
+    tmp = folder / "fleet.json.tmp"
+    tmp.write_text(json.dumps(fleet_doc, indent=1, default=str) + "\n")
+    tmp.replace(folder / "fleet.json")
+    make_files_private(folder)
+    closest = min(fleet_doc["pairs"], key=lambda p: p["certified_min_scaled"], default=None)
+    note = (f"; closest pair {closest['a']}-{closest['b']}: certified {closest['certified_min_scaled']:.3f}, "
+            f"measured {_fmt(closest['measured_estimate']['scaled'])} (scaled, >= 1 separated)") if closest else ""
+    progress(f"fleet {fleet_doc['verdict']}: {sum(x['completed'] for x in fleet_doc['vehicles'])}/{len(ids)} "
+             f"completed{note}")
+    return int(fleet_doc["exit_code"])
+
+
+def _check_tracker(mission: Any, design: Any) -> None:
+    """The tracker gcs/runtime/fly.py will build for this vehicle, built once here (same message)."""
+    from gcs.control.thrust_scale import ThrustScaleConfig
+    from gcs.control.tracker import Tracker
+    from gcs.errors import MissionError
+
+    cfg = ThrustScaleConfig() if mission.thrust_scale == "estimate" else None
+    try:
+        Tracker(design, mission.vehicle.thrust_curve(), yaw_rate_r=mission.yaw_rate_r,
+                scale_bounds=(cfg.s_min, cfg.s_max) if cfg is not None else (1.0, 1.0))
+    except ValueError as exc:
+        raise MissionError(f"{mission.source}: flight.thrust_scale = estimate: {exc}; or set flight.thrust_scale: "
+                           "model") from None
+
+
+def _fmt(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dict[str, Any]], errors: dict[str, str],
+                  faults: list[dict[str, Any]], watches: dict[str, VehicleWatch], folders: dict[str, Path],
+                  policy: str, wall_s: float, clock_waits: int) -> dict[str, Any]:
+    """fleet.json: per vehicle what its summary.json says, the fleet's verdict and the separation per pair."""
+    vehicles = []
+    for v in ids:
+        s = summaries.get(v)
+        vehicles.append({
+            "id": v, "folder": v, "completed": bool(s and s.get("completed")),
+            "exit_code": s["exit_code"] if s else 1,
+            "exit_reason": s["exit_reason"] if s else f"error: {errors.get(v, 'the flight did not start')}",
+            "iae": s.get("iae") if s else None, "iae_truth": s.get("iae_truth") if s else None,
+            "estimate_wait_ticks": s.get("estimate_wait_ticks") if s else None,
+            "asked_to_land_by_policy": bool(faults) and policy == "land_all" and faults[0]["vehicle"] != v,
+        })
+    measured = measured_separation(ids, watches, folders, fleet.settings.separation_m)
+    pairs = []
+    for p in res.report.pairs:
+        m = measured[(p.a, p.b)] if (p.a, p.b) in measured else measured[(p.b, p.a)]
+        pairs.append({"a": p.a, "b": p.b, "certified_min_scaled": p.certified_min_scaled,
+                      "certified_min_distance_m": p.certified_min_distance_m,
+                      "certified_closest_interval_s": [p.t_from_s, p.t_to_s],
+                      "measured_estimate": m["estimate"], "measured_truth": m["truth"]})
+    all_done = all(x["completed"] for x in vehicles)
+    code = 0 if all_done else max((x["exit_code"] for x in vehicles if x["exit_code"] != 0), default=1)
+    return {
+        "fleet_version": FLEET_VERSION, "fleet": fleet.name, "vehicles_n": len(ids), "mode": "lockstep",
+        "on_vehicle_fault": policy, "verdict": "completed" if all_done else "not completed",
+        "completed": all_done, "exit_code": code, "faults": faults,
+        "separation_m": list(fleet.settings.separation_m), "vehicles": vehicles, "pairs": pairs,
+        "timing": {"wall_time_s": wall_s, "plan_time_s": res.report.plan_time_s,
+                   "lockstep_waits": clock_waits},
+        "separation_note": "scaled = min over common vehicle times of ||(p_b - p_a) / r|| (>= 1: separated); "
+                           "the certified bound is for the planned trajectories, the measured one adds the "
+                           "tracking error; measured on the vehicles' common telemetry time stamps",
+    }
