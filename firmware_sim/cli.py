@@ -61,6 +61,7 @@ class RunOptions:
     setpoint_log: str | None = None  # CSV of every setpoint received, CLOCK_MONOTONIC stamped
     key_file: str | None = None  # MAVLink 2 signing key (mode 0600)
     insecure: bool = False  # no key: accept unsigned commands (else a generated key)
+    sysid: int = 1  # the vehicle's MAVLink system id (a fleet gives each vehicle its own)
 
 
 def _anchors(text: str) -> tuple[tuple[float, float, float], ...]:
@@ -149,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--connect", default=None, help="udpout:HOST:PORT: send first to a ground station listening there")
     p.add_argument("--port", type=int, default=None, help="shorthand: listen on 127.0.0.1:PORT (0 = free port)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random generator (default 0)")
+    p.add_argument("--sysid", type=int, default=1, help="the vehicle's MAVLink system id, 1..255 (default 1)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="default lockstep (MAVLink); --crtp-udp runs in real time")
     p.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (realtime mode only)")
@@ -287,7 +289,10 @@ def parse_args(argv: list[str] | None) -> RunOptions:
     rates = StreamRates(a.attitude_hz, a.attitude_quaternion_hz, a.position_hz, a.sys_status_hz, 1.0)
     opts = RunOptions(link, a.seed, a.mode, a.speed, a.step_ms, config, rates, a.truth_log,
                       a.serial, a.baud, a.serial_queue_bytes, a.crtp_udp)
-    return dataclasses.replace(opts, key_file=a.key_file, setpoint_log=a.setpoint_log, insecure=a.insecure)
+    if not 1 <= a.sysid <= 255:
+        raise UsageError(f"--sysid {a.sysid}: a MAVLink system id is 1..255")
+    return dataclasses.replace(opts, key_file=a.key_file, setpoint_log=a.setpoint_log, insecure=a.insecure,
+                               sysid=a.sysid)
 
 
 def run(opts: RunOptions) -> int:
@@ -295,7 +300,7 @@ def run(opts: RunOptions) -> int:
     if opts.crtp_udp is not None:
         return run_crtp(opts)
     try:
-        key = open_vehicle_key(opts.key_file, opts.insecure)
+        key = open_vehicle_key(opts.key_file, opts.insecure, sysid=opts.sysid)
     except KeyFileError as e:
         raise UsageError(f"--key-file: {e}") from None
     try:
@@ -317,7 +322,7 @@ def _run_mavlink(opts: RunOptions, key: VehicleKey) -> int:
     vehicle = Vehicle(opts.config, np.random.default_rng(opts.seed))
     splog = _setpoint_log(opts, vehicle)
     ep = Endpoint(vehicle, link, WallClock(opts.speed), opts.mode, opts.step_ms, opts.rates, truth,
-                  signing=signing)
+                  signing=signing, sysid=opts.sysid)
 
     _install_signals(ep)
     key.announce()

@@ -39,6 +39,7 @@ from gcs.runtime.sample import FlightEvent, TickSample
 FLEET_VERSION = 1
 FAULT_KINDS = ("failsafe", "error")  # a vehicle's event of these kinds is its fault
 UNFLOWN = ("unlock", "motors_off")  # ticks of these phases are not flight (the figures leave them out too)
+PLANNED = ("track", "hover")  # the phases whose reference is the joint plan (its separation is certified)
 
 
 class VehicleWatch:
@@ -49,12 +50,14 @@ class VehicleWatch:
         self.on_fault = on_fault
         self.t_ms: list[int] = []
         self.p_W: list[tuple[float, float, float]] = []
+        self.planned: list[bool] = []  # the tick's phase follows the joint plan (track, hover)
         self.fault: FlightEvent | None = None
 
     def publish_tick(self, sample: TickSample) -> None:
         if sample.phase not in UNFLOWN:
             self.t_ms.append(round(sample.vehicle_time_s * 1000.0))
             self.p_W.append(sample.p_W)
+            self.planned.append(sample.phase in PLANNED)
 
     def publish_event(self, event: FlightEvent) -> None:
         if event.kind in FAULT_KINDS and self.fault is None:
@@ -92,11 +95,16 @@ def _truth_track(folder: Path) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def measured_separation(ids: list[str], watches: dict[str, VehicleWatch], folders: dict[str, Path],
-                        r: tuple[float, float, float]) -> dict[tuple[str, str], dict[str, Any]]:
-    """Per pair, the measured closest approach from the estimates and from truth (None where not measured)."""
+                        r: tuple[float, float, float], planned_only: bool = False
+                        ) -> dict[tuple[str, str], dict[str, Any]]:
+    """Per pair, the measured closest approach from the estimates and from truth (None where not measured);
+    planned_only: only the ticks both vehicles flew on the joint plan (track, hover), the certified window."""
     rr = np.asarray(r, dtype=float)
-    est = {v: (np.asarray(watches[v].t_ms, dtype=np.int64), np.asarray(watches[v].p_W, dtype=float).reshape(-1, 3))
-           for v in ids}
+    est = {}
+    for v in ids:
+        w = watches[v]
+        keep = np.asarray(w.planned, dtype=bool) if planned_only else np.ones(len(w.t_ms), dtype=bool)
+        est[v] = (np.asarray(w.t_ms, dtype=np.int64)[keep], np.asarray(w.p_W, dtype=float).reshape(-1, 3)[keep])
     truth = {v: _truth_track(folders[v]) for v in ids}
     out: dict[tuple[str, str], dict[str, Any]] = {}
     for i, a in enumerate(ids):
@@ -227,10 +235,11 @@ def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dic
                   policy: str, wall_s: float, clock_waits: int) -> dict[str, Any]:
     """fleet.json: per vehicle what its summary.json says, the fleet's verdict and the separation per pair."""
     vehicles = []
+    sysids = {x.id: x.system_id for x in fleet.vehicles}
     for v in ids:
         s = summaries.get(v)
         vehicles.append({
-            "id": v, "folder": v, "completed": bool(s and s.get("completed")),
+            "id": v, "system_id": sysids[v], "folder": v, "completed": bool(s and s.get("completed")),
             "exit_code": s["exit_code"] if s else 1,
             "exit_reason": s["exit_reason"] if s else f"error: {errors.get(v, 'the flight did not start')}",
             "iae": s.get("iae") if s else None, "iae_truth": s.get("iae_truth") if s else None,
@@ -238,15 +247,20 @@ def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dic
             "asked_to_land_by_policy": bool(faults) and policy == "land_all" and faults[0]["vehicle"] != v,
         })
     measured = measured_separation(ids, watches, folders, fleet.settings.separation_m)
+    planned = measured_separation(ids, watches, folders, fleet.settings.separation_m, planned_only=True)
     pairs = []
     for p in res.report.pairs:
-        m = measured[(p.a, p.b)] if (p.a, p.b) in measured else measured[(p.b, p.a)]
+        key = (p.a, p.b) if (p.a, p.b) in measured else (p.b, p.a)
+        m, mp = measured[key], planned[key]
         pairs.append({"a": p.a, "b": p.b, "certified_min_scaled": p.certified_min_scaled,
                       "certified_min_distance_m": p.certified_min_distance_m,
                       "certified_closest_interval_s": [p.t_from_s, p.t_to_s],
-                      "measured_estimate": m["estimate"], "measured_truth": m["truth"]})
+                      "measured_estimate": m["estimate"], "measured_truth": m["truth"],
+                      "measured_planned_estimate": mp["estimate"], "measured_planned_truth": mp["truth"]})
     all_done = all(x["completed"] for x in vehicles)
-    code = 0 if all_done else max((x["exit_code"] for x in vehicles if x["exit_code"] != 0), default=1)
+    codes = {x["id"]: x["exit_code"] for x in vehicles}
+    first = codes.get(faults[0]["vehicle"], 0) if faults else 0  # the first fault's own code says what happened
+    code = 0 if all_done else (first or max((c for c in codes.values() if c != 0), default=1))
     return {
         "fleet_version": FLEET_VERSION, "fleet": fleet.name, "vehicles_n": len(ids), "mode": "lockstep",
         "on_vehicle_fault": policy, "verdict": "completed" if all_done else "not completed",
@@ -255,6 +269,8 @@ def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dic
         "timing": {"wall_time_s": wall_s, "plan_time_s": res.report.plan_time_s,
                    "lockstep_waits": clock_waits},
         "separation_note": "scaled = min over common vehicle times of ||(p_b - p_a) / r|| (>= 1: separated); "
+                           "measured_*: the whole flight, measured_planned_*: the ticks both flew on the joint plan "
+                           "(track, hover); "
                            "the certified bound is for the planned trajectories, the measured one adds the "
                            "tracking error; measured on the vehicles' common telemetry time stamps",
     }

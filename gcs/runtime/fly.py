@@ -252,7 +252,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
             seed=request.seed, mode="lockstep" if lockstep else "realtime", step_ms=max(1, round(step_ms)),
             sensing=request.sensing, range_noise_std_m=request.range_noise_std_m, start=start,
             start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
-            extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}"),
+            extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}",
+                        *(("--sysid", str(slot.system_id)) if slot is not None and slot.system_id else ())),
             key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
             vehicle=mission.vehicle.profile,  # the emulated vehicle is the mission's unless the URL says vehicle=
         ).with_url_options(spec.options, url)

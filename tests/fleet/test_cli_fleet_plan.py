@@ -82,8 +82,11 @@ def test_vehicles_sharing_a_radio_they_do_not_fit_get_the_budget_line(tmp_path):
                          "this rate)")
 
 
-def test_gcs_fly_says_a_fleet_is_not_flown_yet():
-    proc = run_gcs("fly", str(FLEET4), "--telemetry", "off")
-    assert proc.returncode == 1
+def test_gcs_fly_refuses_one_link_for_a_whole_fleet(tmp_path):
+    proc = run_gcs("fly", str(FLEET4), "--telemetry", "off", "--link", "udp://127.0.0.1:14550",
+                   "--out", str(tmp_path / "f"))
+    assert proc.returncode == 3
     assert "Traceback" not in proc.stderr
-    assert "flying a fleet is not supported yet: plan it with `gcs plan missions/fleet-4.yaml --out DIR`" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert "--link 'udp://127.0.0.1:14550': a fleet mission gives each vehicle its own link" in proc.stderr
+    assert not (tmp_path / "f").exists()

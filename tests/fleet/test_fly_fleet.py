@@ -1,0 +1,196 @@
+"""`gcs fly FLEET.yaml`: every vehicle flown by the single flight in lockstep on one clock, real emulator
+processes (one each) over real UDP; the fleet summary's separation against the certified one; the fault policy."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from gcs.errors import MissionError
+from gcs.mission.fleet import parse_fleet
+from gcs.runtime.fleet_clock import FleetClock
+
+SHORT = Path(__file__).parent / "data" / "fleet-2-short.yaml"
+
+
+def run_fly(mission: Path | str, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(out),
+                           "--perfect-sensing", "--telemetry", "off", *extra],
+                          capture_output=True, text=True, timeout=180, check=False)
+
+
+def load(out: Path, name: str = "fleet.json") -> dict:
+    return json.loads((out / name).read_text())
+
+
+@pytest.fixture(scope="module")
+def fleet4(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fleet4") / "flight"
+    return run_fly("missions/fleet-4.yaml", out), out
+
+
+def test_fleet4_every_vehicle_completes_with_its_own_record_and_system_id(fleet4):
+    proc, out = fleet4
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr
+    f = load(out)
+    assert f["completed"]
+    assert f["verdict"] == "completed"
+    assert f["faults"] == []
+    assert [v["id"] for v in f["vehicles"]] == ["cf1", "cf2", "cf3", "cf4"]
+    for v in f["vehicles"]:
+        s = load(out / v["id"], "summary.json")
+        assert s["completed"]
+        assert s["exit_reason"] == "completed"
+        assert v["iae"] == s["iae"]
+        assert s["iae"] <= 0.35
+        assert abs(s["iae_truth"] - s["iae"]) <= 1e-3  # perfect sensing
+        assert s["guarantees"]["within_eps_c"]
+        assert s["guarantees"]["within_thrust_limit"]
+        assert s["landing"]["touchdown_confirmed"] is True
+        for name in ("plan.json", "flight.tlog", "truth.csv", "events.jsonl"):
+            assert (out / v["id"] / name).stat().st_size > 0
+        # the vehicle's HEARTBEATs in its own tlog carry its own system id
+        log = mavutil.mavlink_connection(str(out / v["id"] / "flight.tlog"))
+        sources = set()
+        while (m := log.recv_match(type="HEARTBEAT")) is not None:
+            sources.add(m.get_srcSystem())
+        assert v["system_id"] in sources
+    # one clock: every vehicle waited for the estimate the same number of ticks, so plan time is shared
+    assert len({v["estimate_wait_ticks"] for v in f["vehicles"]}) == 1
+
+
+def test_fleet4_measured_separation_is_the_certified_one_less_the_tracking_error(fleet4):
+    proc, out = fleet4
+    assert proc.returncode == 0, proc.stderr
+    f = load(out)
+    r = np.asarray(f["separation_m"])
+    err = {v["id"]: load(out / v["id"], "summary.json")["max_position_error_m"] for v in f["vehicles"]}
+    ticks = {v["id"]: load(out / v["id"], "summary.json")["iae_ticks"] for v in f["vehicles"]}
+    assert len(f["pairs"]) == 6
+    for p in f["pairs"]:
+        m, t = p["measured_planned_estimate"], p["measured_planned_truth"]
+        assert p["certified_min_scaled"] >= 1.0 - 1e-6  # the plan is certified
+        # lockstep: both vehicles reported at the same vehicle times for the whole planned window
+        assert m["samples"] >= max(ticks[p["a"]], ticks[p["b"]])
+        slack = err[p["a"]] + err[p["b"]]  # each vehicle's position is within its tracking error of its plan
+        assert m["distance_m"] >= p["certified_min_distance_m"] - slack
+        assert m["scaled"] >= p["certified_min_scaled"] - slack / r.min()
+        assert abs(t["distance_m"] - m["distance_m"]) <= 1e-3  # truth agrees (perfect sensing, CSV rounding)
+        assert t["scaled"] >= 1.0  # separated in truth, not only on the plan
+        assert f["pairs"][0]["measured_estimate"]["scaled"] is not None
+
+
+def _fault_fleet(tmp_path: Path, policy: str) -> Path:
+    text = SHORT.read_text().replace("on_vehicle_fault: land_all", f"on_vehicle_fault: {policy}")
+    # b2 is pushed by a constant 0.03 N along x (about 0.95 m/s^2): its tracking error passes 0.3 m
+    text = text.replace("    system_id: 12\n", "    system_id: 12\n    link: {url: 'sitl?force=0.03,0,0'}\n")
+    path = tmp_path / f"fleet-{policy}.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_a_vehicle_fault_lands_it_and_land_all_lands_the_others_at_once(tmp_path):
+    out = tmp_path / "flight"
+    proc = run_fly(_fault_fleet(tmp_path, "land_all"), out)
+    assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr  # the tracking-error abort's exit code
+    f = load(out)
+    assert f["on_vehicle_fault"] == "land_all"
+    assert not f["completed"]
+    assert f["faults"][0]["vehicle"] == "b2"
+    assert "tracking error" in f["faults"][0]["message"]
+    b2, a1 = load(out / "b2", "summary.json"), load(out / "a1", "summary.json")
+    assert b2["exit_code"] == 5
+    assert b2["monitor"]["tripped"]
+    assert b2["landing"]["touchdown_confirmed"]
+    va1 = next(v for v in f["vehicles"] if v["id"] == "a1")
+    assert va1["asked_to_land_by_policy"]
+    assert not va1["completed"]
+    assert a1["exit_reason"].startswith("interrupted")
+    assert a1["landing"]["touchdown_confirmed"]
+    # a1 stopped tracking within two ticks of b2's fault (one clock), long before its plan ends at 6 s
+    t_fault = f["faults"][0]["t_s"]
+    assert t_fault < 5.0
+    assert abs(a1["phases_s"]["track"][1] - t_fault) <= 0.02 + 1e-9
+
+
+def test_continue_lets_the_other_vehicles_finish(tmp_path):
+    out = tmp_path / "flight"
+    proc = run_fly(_fault_fleet(tmp_path, "continue"), out)
+    assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
+    f = load(out)
+    a1 = next(v for v in f["vehicles"] if v["id"] == "a1")
+    b2 = next(v for v in f["vehicles"] if v["id"] == "b2")
+    assert a1["completed"]
+    assert a1["exit_reason"] == "completed"
+    assert not a1["asked_to_land_by_policy"]
+    assert b2["exit_code"] == 5
+    assert f["verdict"] == "not completed"
+
+
+def test_a_fleet_that_does_not_fit_its_shared_radio_is_refused_before_take_off(tmp_path):
+    url = "serial:///dev/ttyUSB0?baud=57600"
+    text = SHORT.read_text()
+    for sid in ("11", "12"):
+        text = text.replace(f"    system_id: {sid}\n", f"    system_id: {sid}\n    link: {{url: '{url}'}}\n")
+    path = tmp_path / "radio.yaml"
+    path.write_text(text)
+    out = tmp_path / "flight"
+    proc = run_fly(path, out)
+    assert proc.returncode == 3, proc.stderr
+    line = proc.stderr.strip()
+    assert "Traceback" not in proc.stderr
+    assert len(line.splitlines()) == 1
+    assert "link budget: 2 vehicles (a1, b2) at 100 Hz" in line
+    assert "carries" in line
+    assert not out.exists()  # nothing planned, nothing flown, no folder
+
+
+def test_fault_policy_is_checked_and_flight_settings_reach_every_vehicle():
+    text = SHORT.read_text()
+    fleet = parse_fleet(text, "f.yaml")
+    assert fleet.settings.on_vehicle_fault == "land_all"
+    assert all(v.mission.max_position_error_m == 0.3 and v.mission.thrust_scale == "model" for v in fleet.vehicles)
+    assert parse_fleet(text.replace("  on_vehicle_fault: land_all\n", ""), "f.yaml").settings.on_vehicle_fault \
+        == "land_all"  # the safe default
+    with pytest.raises(MissionError) as e:
+        parse_fleet(text.replace("on_vehicle_fault: land_all", "on_vehicle_fault: land_some"), "f.yaml")
+    assert "fleet.on_vehicle_fault" in str(e.value)
+    assert "land_some" in str(e.value)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fleet_clock_never_lets_a_vehicle_past_one_still_flying(seed):
+    rng = np.random.default_rng(seed)
+    ids = [f"v{i}" for i in range(4)]
+    steps = {v: int(rng.integers(5, 60)) for v in ids}
+    clock = FleetClock(ids)
+    seen: list[tuple[float, float]] = []  # (own time when released, least time of the others still flying)
+    lock = threading.Lock()
+
+    def run(v: str) -> None:
+        view = clock.view(v)
+        for k in range(1, steps[v] + 1):
+            view.sleep_until(k * 0.01)
+            with clock._cv:
+                others = [clock._t[u] for u in clock._active if u != v]
+            with lock:
+                seen.append((view.now(), min(others, default=np.inf)))
+        clock.leave(v)
+
+    threads = [threading.Thread(target=run, args=(v,)) for v in ids]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    assert not any(t.is_alive() for t in threads)
+    assert len(seen) == sum(steps.values())
+    assert all(own <= floor + 1e-9 for own, floor in seen)  # nobody ran ahead of a vehicle still in the fleet
+    assert clock.fleet_now() == pytest.approx(max(steps.values()) * 0.01)
