@@ -17,7 +17,7 @@ fleet flies tick for tick like the single flight.
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 
 class FleetClock:
@@ -78,3 +78,29 @@ class VehicleClock:
 
     def sleep_until(self, deadline_s: float) -> None:
         self._fleet._advance(self.vid, deadline_s)
+
+
+class SharedStart:
+    """The fleet's one start time: every vehicle begins its timeline (unlock, then the plan's t = 0) at the
+    same fleet time, the first step after the last vehicle still in the fleet reported its estimate converged.
+
+    ``gate(vid)`` is a FlightRunner's ``start_gate``: called each tick once its own estimate has converged,
+    with its vehicle time. It answers True only when every vehicle still flying was ready at an earlier
+    time; in lockstep all vehicles ask at the same times and the last one's readiness is in before any of
+    them asks at the next step (the fleet clock's barrier), so all answers flip at the same step.
+    """
+
+    def __init__(self, clock: FleetClock) -> None:
+        self._clock = clock
+        self._ready: dict[str, float] = {}
+        self.start_s: float | None = None  # the fleet time the timelines began (vehicle time)
+
+    def gate(self, vid: str) -> Callable[[float], bool]:
+        def ready(t_s: float) -> bool:
+            with self._clock._cv:
+                self._ready.setdefault(vid, t_s)
+                go = all(v in self._ready and self._ready[v] < t_s - 1e-9 for v in self._clock._active)
+                if go and self.start_s is None:
+                    self.start_s = t_s
+                return go
+        return ready

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from gcs.errors import GcsError, LinkError
-from gcs.runtime.fleet_clock import FleetClock
+from gcs.runtime.fleet_clock import FleetClock, SharedStart
 from gcs.runtime.fly import FlyRequest, VehicleSlot, flight_dir, fly, sigint_flag
 from gcs.runtime.private_folder import make_files_private, make_private_folder
 from gcs.runtime.sample import FlightEvent, TickSample
@@ -151,6 +151,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     make_private_folder(folder)
     ids = [v.id for v in fleet.vehicles]
     clock = FleetClock(ids)
+    start = SharedStart(clock)
     policy = fleet.settings.on_vehicle_fault
     land_all = threading.Event()
     faults: list[dict[str, Any]] = []
@@ -173,7 +174,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
                                   vehicle_id=v.id, seed=request.seed + i)
         slot = VehicleSlot(mission=v.mission, result=res.results[i], clock=clock.view(v.id),
                            interrupted=lambda: land_all.is_set() or stop(),
-                           sinks=(watches[v.id],), system_id=v.system_id,
+                           sinks=(watches[v.id],), system_id=v.system_id, start_gate=start.gate(v.id), bus=bus,
                            on_summary=lambda s: summaries.__setitem__(v.id, s))
         try:
             fly(req, progress=lambda line: progress(f"{v.id}: {line}"), slot=slot)
@@ -186,18 +187,18 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
         finally:
             clock.leave(v.id)
 
+    bus = _open_bus(request, progress)
+    where = f", telemetry on {bus.listen[0]}" if bus is not None and bus.listen else ""
     progress(f"flying fleet {fleet.name!r}: {len(ids)} vehicles in lockstep, on a vehicle's fault: {policy}, "
-             f"record in {folder}")
-    with sigint_flag() as interrupted:
-        threads = [threading.Thread(target=run, args=(i, interrupted), name=f"gcs-fly-{vid}", daemon=True)
-                   for i, vid in enumerate(ids)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            while t.is_alive():
-                t.join(0.1)
+             f"record in {folder}{where}")
+    try:
+        _fly_all(ids, run)
+    finally:
+        if bus is not None:
+            bus.close()
     fleet_doc = fleet_summary(fleet, res, ids, summaries, errors, faults, watches, folders, policy,
                               time.monotonic() - wall0, clock.waits)
+    fleet_doc["shared_start_vehicle_time_s"] = start.start_s
     fleet_doc["plan"] = fleet_to_dict(res, {v: f"{v}/plan.json" for v in ids})
     tmp = folder / "fleet.json.tmp"
     tmp.write_text(json.dumps(fleet_doc, indent=1, default=str) + "\n")
@@ -209,6 +210,42 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     progress(f"fleet {fleet_doc['verdict']}: {sum(x['completed'] for x in fleet_doc['vehicles'])}/{len(ids)} "
              f"completed{note}")
     return int(fleet_doc["exit_code"])
+
+
+def _fly_all(ids: list[str], run: Callable[[int, Callable[[], bool]], None]) -> None:
+    """One thread per vehicle; Ctrl-C (the main thread's flag) asks every vehicle to land."""
+    with sigint_flag() as interrupted:
+        threads = [threading.Thread(target=run, args=(i, interrupted), name=f"gcs-fly-{vid}", daemon=True)
+                   for i, vid in enumerate(ids)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            while t.is_alive():
+                t.join(0.1)
+
+
+def _open_bus(request: FlyRequest, progress: Callable[[str], None]) -> Any:
+    """The fleet's one Zenoh session (None with telemetry off); the default port taken: a free one, said."""
+    from gcs.runtime.fly import telemetry_config
+    from gcs.telemetry.config import TelemetryConfig, TelemetryError, loopback_endpoint
+    from gcs.telemetry.shared_bus import SharedBus
+
+    config = telemetry_config(request)
+    if config is None:
+        return None
+    try:
+        return SharedBus(config)
+    except TelemetryError as exc:
+        if request.zenoh_listen is not None or request.zenoh_config is not None or "in use" not in str(exc):
+            raise
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = loopback_endpoint(int(s.getsockname()[1]))
+    progress(f"telemetry: {loopback_endpoint()} is in use (another flight?); publishing on {endpoint} "
+             f"(gcs dashboard --connect {endpoint})")
+    return SharedBus(TelemetryConfig(listen=(endpoint,), connect=request.zenoh_connect))
 
 
 def _check_tracker(mission: Any, design: Any) -> None:

@@ -101,6 +101,7 @@ class FlightRunner:
         perf: Callable[[], float] = time.perf_counter,
         checkpoint: Callable[[float], None] | None = None,
         scale_config: ts.ThrustScaleConfig | None = None,
+        start_gate: Callable[[float], bool] | None = None,
     ) -> None:
         self.link = link
         self.profile = profile
@@ -132,6 +133,7 @@ class FlightRunner:
         self.measured_stream_hz: dict[str, float] = {}  # preflight: telemetry stream rates [Hz]
         self._window0 = (0, 0, 0.0)  # (frames_in, frames_lost, clock) when the telemetry window began
         self.scale_config = scale_config  # None: trust the thrust curve (flight.thrust_scale: model)
+        self.start_gate = start_gate  # a fleet's shared start: after the estimate wait, True once all may go
         self.scale: ts.ThrustScaleState | None = None
         self.scale_valid_at_s: float | None = None  # flight time the estimate first became valid
         self.scale_range: list[float] = []  # [min, max] of the estimate used while airborne
@@ -531,13 +533,18 @@ class FlightRunner:
         if self.opt.lockstep:  # the first tick has no state yet in lockstep: prime with one setpoint
             self._send(0.0, 0.0, 0.0, 0.0, 0)
             self.tick += 1
-        for k in range(max(1, round(rule.max_s * self.opt.rate_hz))):
+        n, converged = max(1, round(rule.max_s * self.opt.rate_hz)), False
+        for k in range(n if self.start_gate is None else 2 * n):  # a fleet: then up to as long for the others
             if not self._wait_tick() or self._check_vehicle(t0) or self.interrupted():
                 return "no telemetry (or a vehicle problem) while waiting for the position estimate"
             state = self.telemetry.state()
-            if state is not None and conv.push(state.p_W):
+            if not converged and k >= n:
+                break
+            if not converged and state is not None and conv.push(state.p_W):
+                converged = True
                 self.event(t0, "info", f"position estimate converged after {k / self.opt.rate_hz:.2f} s "
                                        f"of zero-thrust setpoints: {conv.describe()}")
+            if converged and (self.start_gate is None or self.start_gate(self.clock.now())):
                 # The timeline's ticks count from 0 again; their setpoints' time_boot_ms keep growing (the
                 # wait's setpoints come first): a replay skips estimate_wait_ticks setpoints (summary.json).
                 self.estimate_wait_ticks = self.tick
@@ -548,6 +555,8 @@ class FlightRunner:
             self.tick += 1
             if self._deadlines is not None:
                 self._deadlines.next(self.clock.now())
+        if converged:
+            return f"the fleet's shared start did not come within {rule.max_s:g} s of this vehicle's estimate"
         return f"position estimate not converged within {rule.max_s:g} s ({conv.describe()}); check the Loco system"
 
     def _unlock(self, t0: float, t1: float, ref: RefSample) -> tuple[float, str | None]:

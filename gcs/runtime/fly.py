@@ -174,13 +174,14 @@ def _free_loopback_port() -> int:
         return int(s.getsockname()[1])
 
 
-def open_sinks(request: FlyRequest, folder: Path, progress: Callable[[str], None]) -> Any:
+def open_sinks(request: FlyRequest, folder: Path, progress: Callable[[str], None], bus: Any = None) -> Any:
     """The flight's telemetry sinks. If the DEFAULT bus port is taken (another flight on this machine),
-    the embedded peer moves to a free loopback port and says where; an explicit endpoint or config fails."""
+    the embedded peer moves to a free loopback port and says where; an explicit endpoint or config fails.
+    bus: a fleet's shared session (gcs/telemetry/shared_bus.py) instead of one of this flight's own."""
     from gcs.dashboard.plug import FlightSinks
     from gcs.telemetry.config import TelemetryConfig, TelemetryError, loopback_endpoint
 
-    config = telemetry_config(request)
+    config = telemetry_config(request) if bus is None else bus
 
     def attempt(cfg: Any) -> Any:
         return FlightSinks.open(request.vehicle_id, folder, zenoh=cfg, dashboard=request.dashboard,  # type: ignore[arg-type]
@@ -215,6 +216,8 @@ class VehicleSlot:
     interrupted: Callable[[], bool]  # the fleet's policy asks this vehicle to land
     sinks: tuple[Any, ...] = ()  # more tick/event sinks (the fleet watches faults and positions)
     system_id: int | None = None  # sitl: the emulator's MAVLink system id
+    start_gate: Callable[[float], bool] | None = None  # the fleet's shared start (gcs/runtime/fleet_clock.py)
+    bus: Any = None  # the fleet's one Zenoh session (gcs/telemetry/shared_bus.py); None: telemetry off
     on_summary: Callable[[dict[str, Any]], None] = lambda _s: None
 
 
@@ -304,7 +307,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
     from protocols.bus import encode_flight
 
     # Telemetry opens before the link: a bad Zenoh config or a port in use fails before anything flies.
-    sinks = open_sinks(request, folder, progress)
+    sinks = open_sinks(request, folder, progress, bus=slot.bus if slot is not None else None)
     link_log = LinkLog()  # links.jsonl: the link statistics, for gcs replay
     if "rerun-web" in sinks.names:
         progress(f"web viewer: {sinks.sinks[sinks.names.index('rerun-web')].server.web_url}")
@@ -343,7 +346,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
             runner = FlightRunner(link, profile, tracker, clock, options, figures,
                                   sinks=[*sinks.sinks, link_log, *(slot.sinks if slot else ())],
                                   progress=progress, interrupted=stop, checkpoint=checkpoint,
-                                  scale_config=scale_config)
+                                  scale_config=scale_config, start_gate=slot.start_gate if slot else None)
             outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")

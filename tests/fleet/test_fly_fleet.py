@@ -4,9 +4,11 @@ processes (one each) over real UDP; the fleet summary's separation against the c
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -194,3 +196,69 @@ def test_fleet_clock_never_lets_a_vehicle_past_one_still_flying(seed):
     assert len(seen) == sum(steps.values())
     assert all(own <= floor + 1e-9 for own, floor in seen)  # nobody ran ahead of a vehicle still in the fleet
     assert clock.fleet_now() == pytest.approx(max(steps.values()) * 0.01)
+
+
+def test_loco_noise_vehicles_wait_for_each_other_and_start_their_plans_together(tmp_path):
+    out = tmp_path / "flight"
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(out), "--telemetry",
+                           "off", "--seed", "3"], capture_output=True, text=True, timeout=180, check=False)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr
+    f = load(out)
+    waits = [v["estimate_wait_ticks"] for v in f["vehicles"]]
+    converged = []
+    for v in f["vehicles"]:
+        ev = [json.loads(x) for x in (out / v["id"] / "events.jsonl").read_text().splitlines()]
+        (msg,) = [e["message"] for e in ev if e["message"].startswith("position estimate converged after")]
+        converged.append(float(msg.split("after ")[1].split(" s")[0]))
+    # each vehicle's own estimate converged when it did (seeded noise: not all at once) ...
+    assert len(set(converged)) > 1
+    # ... and every timeline began at the same fleet step: one past the last vehicle's convergence
+    assert len(set(waits)) == 1
+    assert f["shared_start_vehicle_time_s"] == pytest.approx(waits[0] / 100.0, abs=1e-9)
+    assert waits[0] >= round(max(converged) * 100)
+    p = f["pairs"][0]
+    assert p["measured_planned_truth"]["samples"] >= load(out / "a1", "summary.json")["iae_ticks"]
+
+
+def test_every_vehicle_publishes_under_its_own_id_on_the_fleets_one_bus(tmp_path):
+    import zenoh
+
+    from protocols import bus
+    from tests.telemetry.net_ports import free_port
+
+    port = free_port()
+    got: dict[tuple[str, str], int] = {}
+    lock = threading.Lock()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        vid, kind = bus.parse_key(str(sample.key_expr))
+        bus.decode(kind, sample.payload.to_bytes())  # every frame decodes
+        with lock:
+            got[(vid, kind)] = got.get((vid, kind), 0) + 1
+
+    out = tmp_path / "flight"
+    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(out),
+                             "--perfect-sensing", "--zenoh-listen", f"tcp/127.0.0.1:{port}", "--wait-dashboard", "20"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for _ in range(600):  # the fleet's session listens once the plan is made; then connect to it
+        with socket.socket() as probe:
+            if probe.connect_ex(("127.0.0.1", port)) == 0:
+                break
+        time.sleep(0.05)
+    conf = zenoh.Config.from_json5(json.dumps({
+        "mode": "peer", "listen": {"endpoints": []}, "connect": {"endpoints": [f"tcp/127.0.0.1:{port}"]},
+        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
+    }))
+    with zenoh.open(conf) as session:
+        sub = session.declare_subscriber(f"{bus.KEY_ROOT}/*/*", on_sample)
+        stdout, stderr = proc.communicate(timeout=120)
+        sub.undeclare()
+    assert proc.returncode == 0, stdout[-2000:] + stderr
+    assert f"telemetry on tcp/127.0.0.1:{port}" in stdout  # one endpoint for the whole fleet
+    assert "is in use" not in stdout
+    for vid in ("a1", "b2"):
+        s = load(out / vid, "summary.json")
+        assert got.get((vid, "tick"), 0) >= s["ticks"]  # every flown tick (and the unlock's) under its own id
+        assert got.get((vid, "flight"), 0) == 1
+        assert got.get((vid, "event"), 0) >= 5
+        assert s["telemetry"]["sinks"]["zenoh"]["dropped"] == 0
