@@ -168,6 +168,12 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     errors: dict[str, str] = {}
     folders = {v: folder / v for v in ids}
 
+    console = threading.Lock()
+
+    def say(line: str) -> None:  # one whole line at a time: the vehicles' threads print concurrently
+        with console:
+            progress(line)
+
     def run(i: int, stop: Callable[[], bool]) -> None:
         v = fleet.vehicles[i]
         req = dataclasses.replace(request, mission_path=Path(request.mission_path), out_dir=folders[v.id],
@@ -177,7 +183,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
                            sinks=(watches[v.id],), system_id=v.system_id, start_gate=start.gate(v.id), bus=bus,
                            on_summary=lambda s: summaries.__setitem__(v.id, s))
         try:
-            fly(req, progress=lambda line: progress(f"{v.id}: {line}"), slot=slot)
+            fly(req, progress=lambda line: say(f"{v.id}: {line}"), slot=slot)
         except GcsError as exc:
             errors[v.id] = str(exc)
             on_fault(v.id, FlightEvent(clock.now_of(v.id), "error", str(exc)))

@@ -262,3 +262,39 @@ def test_every_vehicle_publishes_under_its_own_id_on_the_fleets_one_bus(tmp_path
         assert got.get((vid, "flight"), 0) == 1
         assert got.get((vid, "event"), 0) >= 5
         assert s["telemetry"]["sinks"]["zenoh"]["dropped"] == 0
+
+
+def test_an_emulator_killed_mid_flight_fails_safe_and_the_others_land(tmp_path):
+    import os
+    import re
+    import signal
+
+    out = tmp_path / "flight"
+    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(out),
+                             "--perfect-sensing", "--telemetry", "off"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    pid, lines = None, []
+    assert proc.stdout is not None
+    for line in proc.stdout:  # whole lines: the fleet prints one vehicle's line at a time
+        lines.append(line)
+        m = re.match(r"b2: .* on sitl \(firmware_sim pid (\d+) ", line)
+        if m:
+            pid = int(m.group(1))
+        if pid is not None and re.match(r"b2: \[ *[0-9.]+ s\] phase: track", line):
+            os.kill(pid, signal.SIGKILL)  # b2's vehicle is gone mid-flight
+            break
+    rest, err = proc.communicate(timeout=120)
+    assert pid is not None, "".join(lines) + rest + err
+    f = load(out)
+    b2, a1 = load(out / "b2", "summary.json"), load(out / "a1", "summary.json")
+    # the sitl link sees its child die and ends b2's flight with a link error (exit 3), as for one vehicle
+    assert b2["exit_code"] == 3, b2["exit_reason"]
+    assert b2["exit_reason"].startswith("error: sitl: the emulator exited with code -9")
+    assert f["faults"][0]["vehicle"] == "b2"
+    assert f["faults"][0]["kind"] == "error"
+    assert proc.returncode == 3
+    assert a1["exit_reason"].startswith("interrupted")  # land_all: a1 landed from where it was
+    assert a1["landing"]["touchdown_confirmed"] is True
+    assert not a1["completed"]
+    assert a1["phases_s"]["track"][1] < 6.0  # a1 left its plan before the end
+    assert f["faults"][0]["t_s"] < 7.0  # b2 was lost in flight (plan 6 s, hover 1 s)
