@@ -40,7 +40,7 @@ FLEET_TOP_KEYS = {
     "room": False,
 }
 FLEET_KEYS = {"separation_m": False, "separation_refine": False, "on_vehicle_fault": False}
-FAULT_POLICIES = ("land_all", "continue")  # what the other vehicles do when one has a fault (docs/mission-file.md)
+FAULT_POLICIES = ("land_all", "hold", "continue")  # the others, when one vehicle has a fault (docs/mission-file.md)
 VEHICLE_ENTRY_KEYS = {"id": True, "system_id": True, "waypoints": True, "vehicle": False, "link": False}
 FLEET_LINK_KEYS = {"url": False, "key_file": False, "crazyradio": False}
 DEFAULT_SEPARATION_M: Vec3 = (0.12, 0.12, 0.3)  # Crazyswarm's downwash ellipsoid (Hoenig et al. 2018)
@@ -73,7 +73,7 @@ class FleetSettings:
 
     separation_m: Vec3 = DEFAULT_SEPARATION_M  # radii of the separation ellipsoid: ||(p_i - p_j) / r|| >= 1
     separation_refine: int = DEFAULT_SEPARATION_REFINE  # position knot intervals split this many times
-    on_vehicle_fault: str = "land_all"  # a vehicle's failsafe or abort: the others land (land_all) or go on
+    on_vehicle_fault: str = "land_all"  # a vehicle's failsafe or abort: the others land, hold then land, or go on
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ a single flight's folder) and telemetry key (its vehicle id). What couples them:
 - the fault policy ``fleet.on_vehicle_fault``: a vehicle's own fault (a failsafe event: link loss,
   tracking-error abort, vehicle restart; or a preflight error) makes that vehicle land by its own
   failsafe; with ``land_all`` (the default) every other vehicle is asked to land from where it is, with
-  ``continue`` the others fly on;
+  ``hold`` to hover where it is for flight.hover_s and then land, with ``continue`` the others fly on;
 - the shared-link budget (gcs/link/fleet_budget.py), refused before anything is planned or flown.
 
 FLIGHT/fleet.json (docs/flight-record.md, "Fleet flights"): per vehicle the verdict, IAE and exit reason,
@@ -160,7 +160,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     def on_fault(vid: str, ev: FlightEvent) -> None:
         with lock:
             faults.append({"vehicle": vid, "t_s": ev.t_s, "kind": ev.kind, "message": ev.message})
-        if policy == "land_all":
+        if policy in ("land_all", "hold"):
             land_all.set()
 
     watches = {v: VehicleWatch(v, on_fault) for v in ids}
@@ -181,6 +181,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
         slot = VehicleSlot(mission=v.mission, result=res.results[i], clock=clock.view(v.id),
                            interrupted=lambda: land_all.is_set() or stop(),
                            sinks=(watches[v.id],), system_id=v.system_id, start_gate=start.gate(v.id), bus=bus,
+                           hold_s=(lambda: v.mission.hover_s if land_all.is_set() and not stop() else 0.0)
+                           if policy == "hold" else None,  # Ctrl-C still lands at once
                            on_summary=lambda s: summaries.__setitem__(v.id, s))
         try:
             fly(req, progress=lambda line: say(f"{v.id}: {line}"), slot=slot)
@@ -287,7 +289,7 @@ def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dic
             "exit_reason": s["exit_reason"] if s else f"error: {errors.get(v, 'the flight did not start')}",
             "iae": s.get("iae") if s else None, "iae_truth": s.get("iae_truth") if s else None,
             "estimate_wait_ticks": s.get("estimate_wait_ticks") if s else None,
-            "asked_to_land_by_policy": bool(faults) and policy == "land_all" and faults[0]["vehicle"] != v,
+            "asked_to_land_by_policy": bool(faults) and policy != "continue" and faults[0]["vehicle"] != v,
         })
     measured = measured_separation(ids, watches, folders, fleet.settings.separation_m)
     planned = measured_separation(ids, watches, folders, fleet.settings.separation_m, planned_only=True)

@@ -34,7 +34,7 @@ EXIT_FAILSAFE = 4
 EXIT_TRACKING_ERROR = 5  # the tracking-error monitor tripped: landed under control
 EXIT_NO_TOUCHDOWN = 6  # the flight ended without a confirmed touchdown
 EXIT_INTERRUPTED = 130
-FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "touchdown", "descend")
+FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "touchdown", "descend", "hold")
 MONITORED_PHASES = ("takeoff", "settle", "track", "hover")  # the tracking-error monitor watches these
 SCALE_FED_PHASES = ("takeoff", "settle", "track", "hover", "land")  # never near touchdown: the floor pushes back
 AIRBORNE_HEIGHT_M = 0.2  # m above the floor: the thrust-scale estimate learns only above it (floor contact)
@@ -102,6 +102,7 @@ class FlightRunner:
         checkpoint: Callable[[float], None] | None = None,
         scale_config: ts.ThrustScaleConfig | None = None,
         start_gate: Callable[[float], bool] | None = None,
+        hold_s: Callable[[], float] | None = None,
     ) -> None:
         self.link = link
         self.profile = profile
@@ -134,6 +135,7 @@ class FlightRunner:
         self._window0 = (0, 0, 0.0)  # (frames_in, frames_lost, clock) when the telemetry window began
         self.scale_config = scale_config  # None: trust the thrust curve (flight.thrust_scale: model)
         self.start_gate = start_gate  # a fleet's shared start: after the estimate wait, True once all may go
+        self.hold_s = hold_s  # a fleet's hold policy: seconds to hover in place when stopped, before landing
         self.scale: ts.ThrustScaleState | None = None
         self.scale_valid_at_s: float | None = None  # flight time the estimate first became valid
         self.scale_range: list[float] = []  # [min, max] of the estimate used while airborne
@@ -414,6 +416,11 @@ class FlightRunner:
         if why == "stale":
             return self._failsafe(t)
         if why == "interrupted":
+            t, why = self._hold(t)  # a fleet's hold policy: hover where it is first (nothing otherwise)
+            if why == "vehicle":
+                return self._vehicle_abort(t)
+            if why == "stale":
+                return self._failsafe(t)
             t = self._land_now(t)
             return self._finish_landing(t, "interrupted: landed", EXIT_INTERRUPTED)
         if why == "tracking_error":
@@ -424,6 +431,23 @@ class FlightRunner:
                    f"{trip.get('limit_m', math.nan):g} m at {trip.get('t_s', math.nan):.2f} s, landed",
                 EXIT_TRACKING_ERROR)
         return self._finish_landing(t, "completed", EXIT_COMPLETED)
+
+    def _hold(self, t: float) -> tuple[float, str | None]:
+        """Stopped by a fleet whose policy is hold (hold_s() > 0): hover where the vehicle is for that long,
+        then land as on Ctrl-C; returns (time, 'stale' | 'vehicle' | None)."""
+        hold_s = self.hold_s() if self.hold_s is not None else 0.0
+        state = self.telemetry.state()
+        if not hold_s > 0 or state is None:
+            return t, None
+        p = state.p_W
+        ref = RefSample(p, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self.event(t, "info", f"holding at ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m for {hold_s:g} s, then landing")
+
+        def cmd(_t: float, st: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
+            return "hold", ref, self.tracker.command(ref, st, self.thrust_scale())
+
+        t, why = self._run_ticks(t, t + hold_s, cmd, stop_on_interrupt=False)
+        return t, why if why in ("stale", "vehicle") else None
 
     def _finish_landing(self, t: float, reason: str, code: int) -> Outcome:
         """After a landing move: confirm touchdown (touchdown, then descend), then stop the motors.

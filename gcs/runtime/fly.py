@@ -218,6 +218,7 @@ class VehicleSlot:
     system_id: int | None = None  # sitl: the emulator's MAVLink system id
     start_gate: Callable[[float], bool] | None = None  # the fleet's shared start (gcs/runtime/fleet_clock.py)
     bus: Any = None  # the fleet's one Zenoh session (gcs/telemetry/shared_bus.py); None: telemetry off
+    hold_s: Callable[[], float] | None = None  # stopped by the fleet: hover this long before landing
     on_summary: Callable[[dict[str, Any]], None] = lambda _s: None
 
 
@@ -346,7 +347,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
             runner = FlightRunner(link, profile, tracker, clock, options, figures,
                                   sinks=[*sinks.sinks, link_log, *(slot.sinks if slot else ())],
                                   progress=progress, interrupted=stop, checkpoint=checkpoint,
-                                  scale_config=scale_config, start_gate=slot.start_gate if slot else None)
+                                  scale_config=scale_config, start_gate=slot.start_gate if slot else None,
+                                  hold_s=slot.hold_s if slot else None)
             outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")

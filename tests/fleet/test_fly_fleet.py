@@ -298,3 +298,20 @@ def test_an_emulator_killed_mid_flight_fails_safe_and_the_others_land(tmp_path):
     assert not a1["completed"]
     assert a1["phases_s"]["track"][1] < 6.0  # a1 left its plan before the end
     assert f["faults"][0]["t_s"] < 7.0  # b2 was lost in flight (plan 6 s, hover 1 s)
+
+
+def test_hold_hovers_the_others_in_place_for_hover_s_then_lands_them(tmp_path):
+    out = tmp_path / "flight"
+    proc = run_fly(_fault_fleet(tmp_path, "hold"), out)
+    assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
+    f = load(out)
+    a1 = load(out / "a1", "summary.json")
+    va1 = next(v for v in f["vehicles"] if v["id"] == "a1")
+    assert va1["asked_to_land_by_policy"]
+    t_fault = f["faults"][0]["t_s"]
+    hold = a1["phases_s"]["hold"]
+    assert abs(hold[0] - t_fault) <= 0.02 + 1e-9  # the next tick after b2's fault
+    assert hold[1] - hold[0] == pytest.approx(1.0 - 0.01, abs=1e-6)  # flight.hover_s = 1 s of hold ticks
+    assert a1["phases_s"]["land"][0] >= hold[1]
+    assert a1["landing"]["touchdown_confirmed"] is True
+    assert a1["exit_reason"].startswith("interrupted")
