@@ -271,6 +271,15 @@ def _check_tracker(mission: Any, design: Any) -> None:
                            "model") from None
 
 
+def _cpu() -> dict[str, float]:
+    """CPU seconds of this process (every vehicle's runner) and of its finished children (every emulator).
+    A vehicle's own summary.json counts the children finished before it ended, not its emulator alone."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return {"cpu_ground_station_s": me.ru_utime + me.ru_stime, "cpu_emulators_s": kids.ru_utime + kids.ru_stime}
+
+
 def _fmt(x: float | None) -> str:
     return "n/a" if x is None else f"{x:.3f}"
 
@@ -312,7 +321,7 @@ def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dic
         "completed": all_done, "exit_code": code, "faults": faults,
         "separation_m": list(fleet.settings.separation_m), "vehicles": vehicles, "pairs": pairs,
         "timing": {"wall_time_s": wall_s, "plan_time_s": res.report.plan_time_s,
-                   "lockstep_waits": clock_waits},
+                   "lockstep_waits": clock_waits, **_cpu()},
         "separation_note": "scaled = min over common vehicle times of ||(p_b - p_a) / r|| (>= 1: separated); "
                            "measured_*: the whole flight, measured_planned_*: the ticks both flew on the joint plan "
                            "(track, hover); "

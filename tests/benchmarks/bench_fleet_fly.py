@@ -68,7 +68,7 @@ def main() -> None:
     sizes = [int(x) for x in args.sizes.split(",")]
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start "
           "(other sessions share it)")
-    print("  N  wall[s]  flown[s]  wall/flight-s  vs N=1  plan[s]  clock_waits  min_sep_scaled")
+    print("  N  wall[s]  flown[s]  wall/flight-s  vs N=1  plan[s]  clock_waits  min_sep_scaled  cpu_gs[s]  cpu_emu[s]")
     base = None
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -83,7 +83,8 @@ def main() -> None:
             seps = [p["measured_planned_estimate"]["scaled"] for p in fleet["pairs"]]
             print(f"{n:>3} {wall:>8.2f} {flown:>9.2f} {per:>14.3f} {per / base:>7.2f} "
                   f"{fleet['timing']['plan_time_s']:>8.2f} {fleet['timing']['lockstep_waits']:>12} "
-                  f"{min(seps) if seps else float('nan'):>15.2f}")
+                  f"{min(seps) if seps else float('nan'):>15.2f} {fleet['timing']['cpu_ground_station_s']:>10.2f} "
+                  f"{fleet['timing']['cpu_emulators_s']:>11.2f}")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 
