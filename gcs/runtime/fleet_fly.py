@@ -148,7 +148,13 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     for v, r in zip(fleet.vehicles, res.results, strict=True):
         _check_tracker(v.mission, r.design)  # a vehicle that cannot fly refuses the fleet before any flies
     folder = flight_dir(request, fleet.name)
-    make_private_folder(folder)
+    bus = _open_bus(request, progress)  # a bad Zenoh config or a port in use fails before the folder exists
+    try:
+        make_private_folder(folder)
+    except BaseException:
+        if bus is not None:
+            bus.close()
+        raise
     ids = [v.id for v in fleet.vehicles]
     clock = FleetClock(ids)
     start = SharedStart(clock)
@@ -195,7 +201,6 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
         finally:
             clock.leave(v.id)
 
-    bus = _open_bus(request, progress)
     where = f", telemetry on {bus.listen[0]}" if bus is not None and bus.listen else ""
     progress(f"flying fleet {fleet.name!r}: {len(ids)} vehicles in lockstep, on a vehicle's fault: {policy}, "
              f"record in {folder}{where}")
