@@ -315,3 +315,18 @@ def test_hold_hovers_the_others_in_place_for_hover_s_then_lands_them(tmp_path):
     assert a1["phases_s"]["land"][0] >= hold[1]
     assert a1["landing"]["touchdown_confirmed"] is True
     assert a1["exit_reason"].startswith("interrupted")
+
+
+def test_a_taken_telemetry_port_refuses_the_fleet_before_its_folder_exists(tmp_path):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        out = tmp_path / "flight"
+        proc = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(out),
+                               "--perfect-sensing", "--zenoh-listen", f"tcp/127.0.0.1:{port}"],
+                              capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode != 0
+    assert "Traceback" not in proc.stderr
+    assert f"tcp/127.0.0.1:{port}): the address is in use" in proc.stderr
+    assert not out.exists()
