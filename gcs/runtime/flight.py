@@ -34,7 +34,7 @@ EXIT_FAILSAFE = 4
 EXIT_TRACKING_ERROR = 5  # the tracking-error monitor tripped: landed under control
 EXIT_NO_TOUCHDOWN = 6  # the flight ended without a confirmed touchdown
 EXIT_INTERRUPTED = 130
-FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "touchdown", "descend")
+FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "touchdown", "descend", "hold")
 MONITORED_PHASES = ("takeoff", "settle", "track", "hover")  # the tracking-error monitor watches these
 SCALE_FED_PHASES = ("takeoff", "settle", "track", "hover", "land")  # never near touchdown: the floor pushes back
 AIRBORNE_HEIGHT_M = 0.2  # m above the floor: the thrust-scale estimate learns only above it (floor contact)
@@ -101,6 +101,8 @@ class FlightRunner:
         perf: Callable[[], float] = time.perf_counter,
         checkpoint: Callable[[float], None] | None = None,
         scale_config: ts.ThrustScaleConfig | None = None,
+        start_gate: Callable[[float], bool] | None = None,
+        hold_s: Callable[[], float] | None = None,
     ) -> None:
         self.link = link
         self.profile = profile
@@ -132,6 +134,8 @@ class FlightRunner:
         self.measured_stream_hz: dict[str, float] = {}  # preflight: telemetry stream rates [Hz]
         self._window0 = (0, 0, 0.0)  # (frames_in, frames_lost, clock) when the telemetry window began
         self.scale_config = scale_config  # None: trust the thrust curve (flight.thrust_scale: model)
+        self.start_gate = start_gate  # a fleet's shared start: after the estimate wait, True once all may go
+        self.hold_s = hold_s  # a fleet's hold policy: seconds to hover in place when stopped, before landing
         self.scale: ts.ThrustScaleState | None = None
         self.scale_valid_at_s: float | None = None  # flight time the estimate first became valid
         self.scale_range: list[float] = []  # [min, max] of the estimate used while airborne
@@ -412,6 +416,11 @@ class FlightRunner:
         if why == "stale":
             return self._failsafe(t)
         if why == "interrupted":
+            t, why = self._hold(t)  # a fleet's hold policy: hover where it is first (nothing otherwise)
+            if why == "vehicle":
+                return self._vehicle_abort(t)
+            if why == "stale":
+                return self._failsafe(t)
             t = self._land_now(t)
             return self._finish_landing(t, "interrupted: landed", EXIT_INTERRUPTED)
         if why == "tracking_error":
@@ -422,6 +431,23 @@ class FlightRunner:
                    f"{trip.get('limit_m', math.nan):g} m at {trip.get('t_s', math.nan):.2f} s, landed",
                 EXIT_TRACKING_ERROR)
         return self._finish_landing(t, "completed", EXIT_COMPLETED)
+
+    def _hold(self, t: float) -> tuple[float, str | None]:
+        """Stopped by a fleet whose policy is hold (hold_s() > 0): hover where the vehicle is for that long,
+        then land as on Ctrl-C; returns (time, 'stale' | 'vehicle' | None)."""
+        hold_s = self.hold_s() if self.hold_s is not None else 0.0
+        state = self.telemetry.state()
+        if not hold_s > 0 or state is None:
+            return t, None
+        p = state.p_W
+        ref = RefSample(p, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self.event(t, "info", f"holding at ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m for {hold_s:g} s, then landing")
+
+        def cmd(_t: float, st: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
+            return "hold", ref, self.tracker.command(ref, st, self.thrust_scale())
+
+        t, why = self._run_ticks(t, t + hold_s, cmd, stop_on_interrupt=False)
+        return t, why if why in ("stale", "vehicle") else None
 
     def _finish_landing(self, t: float, reason: str, code: int) -> Outcome:
         """After a landing move: confirm touchdown (touchdown, then descend), then stop the motors.
@@ -531,13 +557,18 @@ class FlightRunner:
         if self.opt.lockstep:  # the first tick has no state yet in lockstep: prime with one setpoint
             self._send(0.0, 0.0, 0.0, 0.0, 0)
             self.tick += 1
-        for k in range(max(1, round(rule.max_s * self.opt.rate_hz))):
+        n, converged = max(1, round(rule.max_s * self.opt.rate_hz)), False
+        for k in range(n if self.start_gate is None else 2 * n):  # a fleet: then up to as long for the others
             if not self._wait_tick() or self._check_vehicle(t0) or self.interrupted():
                 return "no telemetry (or a vehicle problem) while waiting for the position estimate"
             state = self.telemetry.state()
-            if state is not None and conv.push(state.p_W):
+            if not converged and k >= n:
+                break
+            if not converged and state is not None and conv.push(state.p_W):
+                converged = True
                 self.event(t0, "info", f"position estimate converged after {k / self.opt.rate_hz:.2f} s "
                                        f"of zero-thrust setpoints: {conv.describe()}")
+            if converged and (self.start_gate is None or self.start_gate(self.clock.now())):
                 # The timeline's ticks count from 0 again; their setpoints' time_boot_ms keep growing (the
                 # wait's setpoints come first): a replay skips estimate_wait_ticks setpoints (summary.json).
                 self.estimate_wait_ticks = self.tick
@@ -548,6 +579,8 @@ class FlightRunner:
             self.tick += 1
             if self._deadlines is not None:
                 self._deadlines.next(self.clock.now())
+        if converged:
+            return f"the fleet's shared start did not come within {rule.max_s:g} s of this vehicle's estimate"
         return f"position estimate not converged within {rule.max_s:g} s ({conv.describe()}); check the Loco system"
 
     def _unlock(self, t0: float, t1: float, ref: RefSample) -> tuple[float, str | None]:

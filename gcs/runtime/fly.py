@@ -174,13 +174,14 @@ def _free_loopback_port() -> int:
         return int(s.getsockname()[1])
 
 
-def open_sinks(request: FlyRequest, folder: Path, progress: Callable[[str], None]) -> Any:
+def open_sinks(request: FlyRequest, folder: Path, progress: Callable[[str], None], bus: Any = None) -> Any:
     """The flight's telemetry sinks. If the DEFAULT bus port is taken (another flight on this machine),
-    the embedded peer moves to a free loopback port and says where; an explicit endpoint or config fails."""
+    the embedded peer moves to a free loopback port and says where; an explicit endpoint or config fails.
+    bus: a fleet's shared session (gcs/telemetry/shared_bus.py) instead of one of this flight's own."""
     from gcs.dashboard.plug import FlightSinks
     from gcs.telemetry.config import TelemetryConfig, TelemetryError, loopback_endpoint
 
-    config = telemetry_config(request)
+    config = telemetry_config(request) if bus is None else bus
 
     def attempt(cfg: Any) -> Any:
         return FlightSinks.open(request.vehicle_id, folder, zenoh=cfg, dashboard=request.dashboard,  # type: ignore[arg-type]
@@ -204,13 +205,30 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
-def fly(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
-    """Plan and fly a mission; returns the process exit code (0 = completed)."""
+@dataclass(frozen=True)
+class VehicleSlot:
+    """One vehicle of a fleet flight (gcs/runtime/fleet_fly.py): what the fleet gives the single flight
+    instead of reading and planning the mission itself. None of these exist for `gcs fly M.yaml`."""
+
+    mission: Any  # the vehicle's Mission (gcs/mission/fleet.py)
+    result: Any  # its PlanResult from the joint plan (separation certified)
+    clock: Clock  # its view of the fleet's one lockstep clock
+    interrupted: Callable[[], bool]  # the fleet's policy asks this vehicle to land
+    sinks: tuple[Any, ...] = ()  # more tick/event sinks (the fleet watches faults and positions)
+    system_id: int | None = None  # sitl: the emulator's MAVLink system id
+    start_gate: Callable[[float], bool] | None = None  # the fleet's shared start (gcs/runtime/fleet_clock.py)
+    bus: Any = None  # the fleet's one Zenoh session (gcs/telemetry/shared_bus.py); None: telemetry off
+    hold_s: Callable[[], float] | None = None  # stopped by the fleet: hover this long before landing
+    on_summary: Callable[[dict[str, Any]], None] = lambda _s: None
+
+
+def fly(request: FlyRequest, progress: Callable[[str], None] = print, slot: VehicleSlot | None = None) -> int:
+    """Plan and fly a mission; returns the process exit code (0 = completed). slot: one vehicle of a fleet."""
     with tempfile.TemporaryDirectory(prefix="gcs-fly-") as tmp:  # mode 0700: the ephemeral key lives here
-        return _fly(request, progress, Path(tmp))
+        return _fly(request, progress, Path(tmp), slot)
 
 
-def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int:
+def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: VehicleSlot | None = None) -> int:
     from gcs.link.mavlink_link import open_link
     from gcs.link.sitl import SitlOptions
     from gcs.link.url import parse_link_url
@@ -219,7 +237,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     if not (math.isfinite(request.connect_timeout_s) and 0 < request.connect_timeout_s <= 3600):
         raise LinkError(f"--connect-timeout {request.connect_timeout_s!r} must be a number of seconds in (0, 3600], "
                         "e.g. 10")
-    mission = load_mission(request.mission_path)
+    mission = slot.mission if slot is not None else load_mission(request.mission_path)
     url = request.link_url or mission.link.url
     spec = parse_link_url(url)
     is_sitl = spec.scheme == "sitl"
@@ -238,7 +256,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
             seed=request.seed, mode="lockstep" if lockstep else "realtime", step_ms=max(1, round(step_ms)),
             sensing=request.sensing, range_noise_std_m=request.range_noise_std_m, start=start,
             start_position=(first[0], first[1], first[2] if start == "airborne" else floor_z),
-            extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}"),
+            extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}",
+                        *(("--sysid", str(slot.system_id)) if slot is not None and slot.system_id else ())),
             key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
             vehicle=mission.vehicle.profile,  # the emulated vehicle is the mission's unless the URL says vehicle=
         ).with_url_options(spec.options, url)
@@ -249,7 +268,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     if lockstep and abs(step_ms - round(step_ms)) > 1e-9:
         raise MissionError(f"{mission.source}: tracker.rate_hz = {mission.rate_hz:g} gives a lockstep step of "
                            f"{step_ms:g} ms; use a rate that divides 1000 (e.g. 50, 100, 200)")
-    result = plan_mission(mission)
+    result = slot.result if slot is not None else plan_mission(mission)
     if not result.ok:
         raise GcsError(f"{mission.source}: the plan fails its dense check ({result.report.dense.violations[0]}); "
                        "see `gcs plan` for the report")
@@ -279,6 +298,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     figures = FlightFigures(period_s=1.0 / mission.rate_hz, iae_start_s=reference.t0_s, iae_end_s=reference.tf_s,
                             eps_c=design.eps_c, thrust_limit_m_s2=design.thrust_limit_m_s2, U=design.U)
     clock: Clock = LockstepClock() if lockstep else WallClock()
+    if slot is not None:
+        clock = slot.clock
     outcome = Outcome(exit_code=1, reason="error: the flight did not start")
     link = None
     runner = None
@@ -287,7 +308,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
     from protocols.bus import encode_flight
 
     # Telemetry opens before the link: a bad Zenoh config or a port in use fails before anything flies.
-    sinks = open_sinks(request, folder, progress)
+    sinks = open_sinks(request, folder, progress, bus=slot.bus if slot is not None else None)
     link_log = LinkLog()  # links.jsonl: the link statistics, for gcs replay
     if "rerun-web" in sinks.names:
         progress(f"web viewer: {sinks.sinks[sinks.names.index('rerun-web')].server.web_url}")
@@ -322,9 +343,12 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
             link_log.write(folder)
 
         with sigint_flag() as interrupted:
-            runner = FlightRunner(link, profile, tracker, clock, options, figures, sinks=[*sinks.sinks, link_log],
-                                  progress=progress, interrupted=interrupted, checkpoint=checkpoint,
-                                  scale_config=scale_config)
+            stop = interrupted if slot is None else (lambda: interrupted() or slot.interrupted())
+            runner = FlightRunner(link, profile, tracker, clock, options, figures,
+                                  sinks=[*sinks.sinks, link_log, *(slot.sinks if slot else ())],
+                                  progress=progress, interrupted=stop, checkpoint=checkpoint,
+                                  scale_config=scale_config, start_gate=slot.start_gate if slot else None,
+                                  hold_s=slot.hold_s if slot else None)
             outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")
@@ -343,6 +367,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path) -> int
         _write_events(folder, runner)
         link_log.write(folder)
         make_files_private(folder)
+        if slot is not None:
+            slot.on_summary(summary)
     progress(console_line(summary))
     return int(summary["exit_code"])
 
