@@ -62,7 +62,10 @@ def cold(args: list[str], runs: int = 3) -> float:
 
 def main() -> None:
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared with other sessions)")
-    old, new = warm("ipopt"), warm("clarabel")
+    # new first: after IPOPT has run, its worker threads keep spinning and double the process CPU time of
+    # whatever runs next in the process (measured: 4.1 -> 7.1 ms CPU for the same warm Clarabel plan)
+    new = warm("clarabel")
+    old = warm("ipopt")
     print(f"{'paper mission':38s} {'old (IPOPT)':>12s} {'new (Clarabel)':>15s} {'old/new':>8s}")
     for key, label in (
         ("first_ms", "first plan in the process [ms]"),
