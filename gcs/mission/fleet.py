@@ -23,7 +23,7 @@ from yaml.nodes import MappingNode, Node, ScalarNode
 
 from gcs.errors import MissionError
 from gcs.mission import loader
-from gcs.mission.checks import CONSTRUCTOR, INT, Checker, kind, show
+from gcs.mission.checks import Checker, show
 from gcs.mission.model import Boundary, LinkSettings, Mission, RoomSettings, SplineSettings, Vec3
 
 FLEET_TOP_KEYS = {
@@ -145,21 +145,9 @@ def _link(ck: Checker, node: Node, path: str) -> tuple[LinkSettings, str | None]
 
 def parse_fleet(text: str, source: str = "<memory>") -> Fleet:
     """Validate fleet-mission text; raises MissionError naming line and key (vehicles by their index)."""
-    try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as exc:
-        raise loader._syntax_error(source, text, exc) from None
-    except RecursionError:
-        raise MissionError(f"{source}: (document) = <yaml>: nested too deeply to parse; flatten the document") from None
-    ck = Checker(source, HINTS)
-    if root is None:
-        ck.fail(None, "", "<empty>", "the fleet file is empty", "start it with `schema_version: 1`")
+    root, ck = loader.compose_document(text, source, "fleet")
     found = ck.entries(root, "", FLEET_TOP_KEYS)
-    if "schema_version" in found:
-        vn = found["schema_version"][1]
-        if not (isinstance(vn, ScalarNode) and vn.tag == INT) or CONSTRUCTOR.construct_yaml_int(vn) != 1:
-            ck.fail(vn, "schema_version", show(vn), f"unsupported schema version ({kind(vn)})",
-                    "this ground station reads schema_version: 1")
+    loader.check_schema_version(ck, found)
     top = ck.check_keys(root, "", found, FLEET_TOP_KEYS)
     name = ck.string(top["name"], "name")
     settings = _fleet_settings(ck, top["fleet"]) if "fleet" in top else FleetSettings()

@@ -110,8 +110,9 @@ def _syntax_error(source: str, text: str, exc: yaml.YAMLError) -> MissionError:
     return MissionError(one_line(f"{where}: (document) = <yaml>: invalid YAML: {detail}; fix the YAML syntax{col}"))
 
 
-def parse_mission(text: str, source: str = "<memory>") -> Mission:
-    """Validate mission-file text and build the Mission; raises MissionError naming line and key."""
+def compose_document(text: str, source: str, what: str) -> tuple[Node, Checker]:
+    """The YAML node tree of a mission or fleet file and its Checker; one-line errors for bad YAML or an
+    empty file (what: "mission" or "fleet")."""
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as exc:
@@ -120,27 +121,38 @@ def parse_mission(text: str, source: str = "<memory>") -> Mission:
         raise MissionError(f"{source}: (document) = <yaml>: nested too deeply to parse; flatten the document") from None
     ck = Checker(source, HINTS)
     if root is None:
-        ck.fail(None, "", "<empty>", "the mission file is empty", "start it with `schema_version: 1`")
+        ck.fail(None, "", "<empty>", f"the {what} file is empty", "start it with `schema_version: 1`")
+    return root, ck
+
+
+def check_schema_version(ck: Checker, found: dict) -> None:
+    """The version first: a newer file should say so rather than report its new keys as unknown."""
+    if "schema_version" not in found:
+        return
+    version_node = found["schema_version"][1]
+    if not (isinstance(version_node, ScalarNode) and version_node.tag == INT):
+        ck.fail(
+            version_node,
+            "schema_version",
+            show(version_node),
+            f"must be an integer, not {kind(version_node)}",
+            f"write schema_version: {SCHEMA_VERSION}",
+        )
+    if CONSTRUCTOR.construct_yaml_int(version_node) != SCHEMA_VERSION:
+        ck.fail(
+            version_node,
+            "schema_version",
+            show(version_node),
+            "unsupported schema version",
+            f"this ground station reads schema_version: {SCHEMA_VERSION}",
+        )
+
+
+def parse_mission(text: str, source: str = "<memory>") -> Mission:
+    """Validate mission-file text and build the Mission; raises MissionError naming line and key."""
+    root, ck = compose_document(text, source, "mission")
     found = ck.entries(root, "", TOP_KEYS)
-    # The version first: a newer file should say so rather than report its new keys as unknown.
-    if "schema_version" in found:
-        version_node = found["schema_version"][1]
-        if not (isinstance(version_node, ScalarNode) and version_node.tag == INT):
-            ck.fail(
-                version_node,
-                "schema_version",
-                show(version_node),
-                f"must be an integer, not {kind(version_node)}",
-                f"write schema_version: {SCHEMA_VERSION}",
-            )
-        if CONSTRUCTOR.construct_yaml_int(version_node) != SCHEMA_VERSION:
-            ck.fail(
-                version_node,
-                "schema_version",
-                show(version_node),
-                "unsupported schema version",
-                f"this ground station reads schema_version: {SCHEMA_VERSION}",
-            )
+    check_schema_version(ck, found)
     top = ck.check_keys(root, "", found, TOP_KEYS)
     name = ck.string(top["name"], "name")
     positions, times = _waypoints(ck, top["waypoints"])
