@@ -33,6 +33,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from step_response import roll_step  # noqa: E402
+
 from firmware_sim.clock import ManualClock  # noqa: E402
 from firmware_sim.link import UdpLink, parse_link_url  # noqa: E402
 from firmware_sim.mavlink_endpoint import Endpoint  # noqa: E402
@@ -183,28 +185,10 @@ def behaviour_figures() -> None:
         v.step(10)
         zs.append(v.truth.p_W[2] - 1.0)
     print(f"hover: max |z - z0| over 10 s (perfect sensing, thrust16 {HOVER16}) = {max(map(abs, zs)) * 1000:.2f} mm")
-    v = hovering_vehicle("perfect", z=50.0)  # high up: 8 s at 5 deg without tilt compensation sinks ~1.2 m
-    for _ in range(50):
-        v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, HOVER16))
-        v.step(10)
-    ts, rs = [], []
-    for k in range(8000):
-        v.submit_setpoint(FirmwareSetpoint(5.0, 0.0, 0.0, HOVER16))
-        v.step(1)
-        ts.append((k + 1) / 1000)
-        rs.append(quat_to_firmware_euler_deg(*v.truth.q_wxyz_WB)[0])
-    ts_a, rs_a = np.array(ts), np.array(rs)
-    t10 = ts_a[np.argmax(rs_a >= 0.5)]
-    t90 = ts_a[np.argmax(rs_a >= 4.5)]
-    t_peak = ts_a[np.argmax(rs_a)]
-
-    def settle(band: float) -> float:
-        outside = np.nonzero(np.abs(rs_a - 5.0) > band * 5.0)[0]
-        return ts_a[outside[-1] + 1] if len(outside) and outside[-1] + 1 < len(ts_a) else float("nan")
-
-    print(f"roll step 5 deg: rise (10-90 %) {1000 * (t90 - t10):.0f} ms, peak {rs_a.max():.2f} deg at {t_peak:.2f} s "
-          f"(overshoot {100 * (rs_a.max() - 5) / 5:.1f} %), settling time 5 % band {settle(0.05):.2f} s, "
-          f"2 % band {settle(0.02):.2f} s, value at 8 s {rs_a[-1]:.3f} deg")
+    f = roll_step(hovering_vehicle("perfect", z=50.0), HOVER16)
+    print(f"roll step 5 deg: rise (10-90 %) {1000 * f.rise_s:.0f} ms, peak {f.peak_deg:.2f} deg at {f.t_peak_s:.2f} s "
+          f"(overshoot {f.overshoot_pct:.1f} %), settling time 5 % band {f.settle_5pct_s:.2f} s, "
+          f"2 % band {f.settle_2pct_s:.2f} s, value at 8 s {f.final_deg:.3f} deg")
     cfg = SimConfig(sensing="loco", start="airborne", start_position_m=(0.4, -0.3, 1.2))
     v = Vehicle(cfg, np.random.default_rng(3))
     v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))

@@ -30,10 +30,11 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests" / "firmware_sim"))
 
 from golden_replay import differences, load  # noqa: E402
+from step_response import roll_step  # noqa: E402
 
 from firmware_sim.params import SimConfig  # noqa: E402
 from firmware_sim.profiles import vehicle_params  # noqa: E402
-from firmware_sim.vehicle import Vehicle, quat_to_firmware_euler_deg  # noqa: E402
+from firmware_sim.vehicle import Vehicle  # noqa: E402
 from protocols.setpoint import FirmwareSetpoint  # noqa: E402
 from protocols.vehicle_profiles import get_profile  # noqa: E402
 
@@ -69,31 +70,16 @@ def still_loco(seeds: int) -> None:
           f"{100 * (np.median(rms) / 0.054 - 1):+.1f} %), R95 median {100 * np.median(r95):.2f} cm")
 
 
-def roll_step(profile: str) -> str:
+def roll_step_line(profile: str) -> str:
     vp = vehicle_params(profile)
     h = get_profile(profile).curve(vp.mass_kg).hover_thrust16
     v = Vehicle(SimConfig(vehicle=vp, sensing="perfect", start="airborne", start_position_m=(0.0, 0.0, 50.0)),
                 np.random.default_rng(0))
     v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
     v.step(10)
-    for _ in range(50):
-        v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, h))
-        v.step(10)
-    ts, rs = [], []
-    for k in range(8000):
-        v.submit_setpoint(FirmwareSetpoint(5.0, 0.0, 0.0, h))
-        v.step(1)
-        ts.append((k + 1) / 1000)
-        rs.append(quat_to_firmware_euler_deg(*v.truth.q_wxyz_WB)[0])
-    t, r = np.array(ts), np.array(rs)
-    rise = t[np.argmax(r >= 4.5)] - t[np.argmax(r >= 0.5)]
-
-    def settle(band: float) -> float:
-        out = np.nonzero(np.abs(r - 5.0) > band * 5.0)[0]
-        return float(t[out[-1] + 1]) if len(out) and out[-1] + 1 < len(t) else float("nan")
-
-    return (f"roll step 5 deg: rise {1000 * rise:.0f} ms, overshoot {100 * (r.max() - 5) / 5:.2f} %, settling "
-            f"5 % {settle(0.05):.2f} s / 2 % {settle(0.02):.2f} s; hover thrust16 {h}")
+    f = roll_step(v, h)
+    return (f"roll step 5 deg: rise {1000 * f.rise_s:.0f} ms, overshoot {f.overshoot_pct:.2f} %, settling "
+            f"5 % {f.settle_5pct_s:.2f} s / 2 % {f.settle_2pct_s:.2f} s; hover thrust16 {h}")
 
 
 def iae(mission: str, seed: int, link: str | None) -> float | None:
@@ -131,7 +117,7 @@ def main() -> None:
     golden()
     still_loco(a.seeds)
     for profile in ("paper-2017", "cf21plus"):
-        print(f"{profile}: {roll_step(profile)}")
+        print(f"{profile}: {roll_step_line(profile)}")
     if not a.skip_flights:
         print("paper mission (Loco, lockstep), IAE of the true position (section 5.3):")
         flights(a.seeds)
