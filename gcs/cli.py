@@ -74,6 +74,10 @@ def cmd_fly(args: argparse.Namespace) -> int:
         zenoh_connect=tuple(args.zenoh_connect), dashboard=args.dashboard, rrd=args.rrd,
         wait_dashboard_s=args.wait_dashboard, serve_ports=(args.grpc_port, args.web_port),
     )
+    if args.vehicles is not None or args.coordinate is not None:  # a part of a fleet (gcs/coordination)
+        from gcs.coordination.commands import fly_part
+
+        return fly_part(request, args, progress=lambda line: print(line, flush=True))
     if is_fleet_file(args.mission):  # a fleet mission: every vehicle in lockstep (gcs/runtime/fleet_fly.py)
         from gcs.runtime.fleet_fly import fly_fleet
 
@@ -251,6 +255,10 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--rrd", action="store_true", help="also save the dashboard recording as FLIGHT/flight.rrd")
     f.add_argument("--wait-dashboard", type=float, default=0.0, metavar="S",
                    help="wait up to S seconds for a `gcs dashboard` (a bus subscriber) before connecting")
+    from gcs.coordination.commands import add_commands as add_coordination_commands
+    from gcs.coordination.commands import add_fly_arguments
+
+    add_fly_arguments(f)  # --vehicles, --coordinate: a part of a fleet (docs/fleet-coordination.md)
     f.set_defaults(func=cmd_fly)
     k = sub.add_parser("keygen", help="write a new MAVLink 2 signing key file (32 bytes, mode 0600)")
     k.add_argument("path", type=Path, help="key file to create")
@@ -274,6 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.set_defaults(func=cmd_impair)
     _add_dashboard_commands(sub)
     _add_bridge_commands(sub)
+    add_coordination_commands(sub)  # gcs router, gcs abort
     return parser
 
 

@@ -18,18 +18,35 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Iterable
+from typing import Any
 
 
 class FleetClock:
     """Simulated fleet time: the least vehicle time over the vehicles still in the fleet."""
 
-    def __init__(self, ids: Iterable[str], start_s: float = 0.0) -> None:
+    def __init__(self, ids: Iterable[str], start_s: float = 0.0, remote: Any = None) -> None:
         self._t = dict.fromkeys(ids, start_s)
         if not self._t:
             raise ValueError("a fleet clock needs at least one vehicle")
         self._active = set(self._t)
         self._cv = threading.Condition()
         self.waits = 0  # sleep_until calls that had to wait for another vehicle (a lockstep figure)
+        # the other ground-station parts of the fleet (gcs/coordination/remote_clock.py RemoteParts), or None
+        self._remote = remote
+        if remote is not None:
+            remote.bind(self._wake)
+
+    def _wake(self) -> None:
+        with self._cv:
+            self._cv.notify_all()
+
+    def _barrier(self) -> float:
+        """The floor a vehicle waits for: this process's, and with ``remote`` the other parts' too."""
+        return self._floor() if self._remote is None else min(self._floor(), self._remote.floor())
+
+    def _publish(self) -> None:
+        if self._remote is not None:
+            self._remote.local_floor(self._floor(), bool(self._active))
 
     def view(self, vid: str) -> VehicleClock:
         if vid not in self._t:
@@ -48,15 +65,17 @@ class FleetClock:
         with self._cv:
             self._t[vid] = max(self._t[vid], t_s)
             self._cv.notify_all()
-            if vid in self._active and self._floor() < self._t[vid] - 1e-12:
+            self._publish()
+            if vid in self._active and self._barrier() < self._t[vid] - 1e-12:
                 self.waits += 1
-                self._cv.wait_for(lambda: vid not in self._active or self._floor() >= self._t[vid] - 1e-12)
+                self._cv.wait_for(lambda: vid not in self._active or self._barrier() >= self._t[vid] - 1e-12)
 
     def leave(self, vid: str) -> None:
         """This vehicle is done: the others no longer wait for it."""
         with self._cv:
             self._active.discard(vid)
             self._cv.notify_all()
+            self._publish()
 
     def now_of(self, vid: str) -> float:
         with self._cv:
@@ -90,8 +109,9 @@ class SharedStart:
     them asks at the next step (the fleet clock's barrier), so all answers flip at the same step.
     """
 
-    def __init__(self, clock: FleetClock) -> None:
+    def __init__(self, clock: FleetClock, remote: Any = None) -> None:
         self._clock = clock
+        self._remote = remote  # the other parts' readiness (gcs/coordination/remote_clock.py), or None
         self._ready: dict[str, float] = {}
         self.start_s: float | None = None  # the fleet time the timelines began (vehicle time)
 
@@ -100,6 +120,10 @@ class SharedStart:
             with self._clock._cv:
                 self._ready.setdefault(vid, t_s)
                 go = all(v in self._ready and self._ready[v] < t_s - 1e-9 for v in self._clock._active)
+                if self._remote is not None:  # this part's readiness out, the other parts' in
+                    mine = [self._ready.get(v) for v in self._clock._active]
+                    self._remote.local_ready(max(mine) if mine and None not in mine else None)  # type: ignore[type-var]
+                    go = go and self._remote.all_ready_before(t_s)
                 if go and self.start_s is None:
                     self.start_s = t_s
                 return go

@@ -120,8 +120,9 @@ def measured_separation(ids: list[str], watches: dict[str, VehicleWatch], folder
     return out
 
 
-def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
-    """Plan a fleet together and fly every vehicle in lockstep; returns the exit code (0: all completed)."""
+def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, part: Any = None) -> int:
+    """Plan a fleet together and fly every vehicle in lockstep; returns the exit code (0: all completed).
+    part: this process flies only part.vehicles, coordinated with the other parts (gcs/coordination/part.py)."""
     from gcs.link.fleet_budget import fleet_link_problems
     from gcs.mission.fleet import load_fleet
     from gcs.planning.fleet import plan_fleet
@@ -147,6 +148,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
         raise GcsError(f"{fleet.source}: the fleet plan fails its check ({why}); see `gcs plan {request.mission_path}`")
     for v, r in zip(fleet.vehicles, res.results, strict=True):
         _check_tracker(v.mission, r.design)  # a vehicle that cannot fly refuses the fleet before any flies
+    if part is not None:  # every part has the same joint plan and the parts cover the fleet, or nothing flies
+        part.agree(res, progress)
     folder = flight_dir(request, fleet.name)
     bus = _open_bus(request, progress)  # a bad Zenoh config or a port in use fails before the folder exists
     try:
@@ -155,9 +158,11 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
         if bus is not None:
             bus.close()
         raise
-    ids = [v.id for v in fleet.vehicles]
-    clock = FleetClock(ids)
-    start = SharedStart(clock)
+    ids = [v.id for v in fleet.vehicles if part is None or v.id in part.vehicles]
+    index = {v.id: k for k, v in enumerate(fleet.vehicles)}
+    remote = part.remote if part is not None else None  # the other parts' clocks (gcs/coordination)
+    clock = FleetClock(ids, remote=remote)
+    start = SharedStart(clock, remote=remote)
     policy = fleet.settings.on_vehicle_fault
     land_all = threading.Event()
     faults: list[dict[str, Any]] = []
@@ -168,6 +173,17 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
             faults.append({"vehicle": vid, "t_s": ev.t_s, "kind": ev.kind, "message": ev.message})
         if policy in ("land_all", "hold"):
             land_all.set()
+        if part is not None:  # every other part applies the same policy
+            part.publish_fault(vid, ev.t_s, ev.kind, ev.message)
+
+    def on_remote_fault(entry: dict[str, Any]) -> None:  # another part's fault, a lost part, or `gcs abort`
+        with lock:
+            faults.append(entry)
+        if policy in ("land_all", "hold") or entry["kind"] == "user":
+            land_all.set()
+
+    if part is not None:
+        part.on_abort(on_remote_fault)
 
     watches = {v: VehicleWatch(v, on_fault) for v in ids}
     summaries: dict[str, dict[str, Any]] = {}
@@ -181,6 +197,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
             progress(line)
 
     def run(i: int, stop: Callable[[], bool]) -> None:
+        i = index[ids[i]]  # the vehicle's place in the fleet (a part flies some of them)
         v = fleet.vehicles[i]
         req = dataclasses.replace(request, mission_path=Path(request.mission_path), out_dir=folders[v.id],
                                   vehicle_id=v.id, seed=request.seed + i)
@@ -207,12 +224,18 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     try:
         _fly_all(ids, run)
     finally:
+        if part is not None:
+            part.finish(watches)  # its tracks out, the other parts' in (cross-part separation)
         if bus is not None:
             bus.close()
     fleet_doc = fleet_summary(fleet, res, ids, summaries, errors, faults, watches, folders, policy,
                               time.monotonic() - wall0, clock.waits)
     fleet_doc["shared_start_vehicle_time_s"] = start.start_s
-    fleet_doc["plan"] = fleet_to_dict(res, {v: f"{v}/plan.json" for v in ids})
+    fleet_doc["plan"] = fleet_to_dict(res, {v.id: f"{v.id}/plan.json" if v.id in ids else None  # None: another part's
+                                            for v in fleet.vehicles})
+    if part is not None:  # docs/fleet-coordination.md, "Records"
+        fleet_doc["coordination"] = part.record(start.start_s)
+        part.fill_pairs(fleet_doc)
     tmp = folder / "fleet.json.tmp"
     tmp.write_text(json.dumps(fleet_doc, indent=1, default=str) + "\n")
     tmp.replace(folder / "fleet.json")
@@ -310,6 +333,9 @@ def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dic
     pairs = []
     for p in res.report.pairs:
         key = (p.a, p.b) if (p.a, p.b) in measured else (p.b, p.a)
+        if key not in measured:  # a vehicle of another ground-station part (gcs/coordination): not measured here
+            none = {"distance_m": None, "scaled": None, "t_vehicle_s": None, "samples": 0}
+            measured[key] = planned[key] = {"estimate": none, "truth": None}
         m, mp = measured[key], planned[key]
         pairs.append({"a": p.a, "b": p.b, "certified_min_scaled": p.certified_min_scaled,
                       "certified_min_distance_m": p.certified_min_distance_m,

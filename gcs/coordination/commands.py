@@ -1,0 +1,188 @@
+"""The command line of fleet coordination: `gcs router`, `gcs abort`, and `gcs fly FLEET --vehicles --coordinate`.
+
+Argument parsing and the typed entry points only; the work is in gcs/coordination/part.py and
+gcs/runtime/fleet_fly.py. Conventions as the rest of the CLI: a user error is one line and a non-zero
+exit (2: the command line or the fleet file, 1: the parts do not agree or the router is unreachable),
+SIGTERM / Ctrl-C end a router with 143 / 130 (gcs/signals.py, raised in the main thread).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from gcs.errors import GcsError, MissionError
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+LOOPBACK_NAMES = ("localhost",)
+
+
+class UsageError(GcsError):
+    """A command-line combination that cannot work (exit code 2, as argparse's own)."""
+
+    exit_code = 2
+
+
+def is_loopback(endpoint: str) -> bool:
+    """tcp/127.0.0.1:7447 -> True; tcp/0.0.0.0:7447, tcp/10.0.0.2:7447 -> False."""
+    host = endpoint.split("/", 1)[-1].rsplit(":", 1)[0].strip("[]")
+    if host in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def router_json5(listen: list[str]) -> str:
+    """A Zenoh router listening on these endpoints, multicast and gossip scouting off, connecting nowhere."""
+    return json.dumps({"mode": "router", "listen": {"endpoints": listen}, "connect": {"endpoints": []},
+                       "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}}})
+
+
+def router_main(listen: list[str], progress: Callable[[str], None] = print,
+                sleep: Callable[[float], None] = time.sleep) -> int:
+    """`gcs router`: run a Zenoh router until Ctrl-C / SIGTERM (which the CLI turns into exit 130 / 143)."""
+    import zenoh
+
+    from gcs.coordination.part import CoordinationError
+    from gcs.telemetry.config import TelemetryError, _check_endpoint
+
+    for ep in listen:
+        try:
+            _check_endpoint(ep)
+        except TelemetryError as exc:
+            raise UsageError(f"--listen: {exc}") from None
+    try:
+        session = zenoh.open(zenoh.Config.from_json5(router_json5(listen)))
+    except Exception as exc:
+        reason = "the address is in use" if "Address already in use" in str(exc) else str(exc)[:200]
+        raise CoordinationError(f"gcs router --listen {','.join(listen)}: cannot listen ({reason}); "
+                                "pick a free port or stop the other router") from None
+    try:
+        for ep in listen:
+            if not is_loopback(ep):
+                progress(f"warning: {ep} is not loopback: anyone who can reach it can join or abort a fleet "
+                         "(docs/security.md, 'Fleet coordination')")
+        progress(f"READY zenoh-router {' '.join(listen)}")
+        while True:
+            sleep(3600.0)
+    finally:
+        session.close()
+
+
+def abort_main(endpoint: str, fleet: str, reason: str, wait_s: float = 1.0,
+               progress: Callable[[str], None] = print) -> int:
+    """`gcs abort`: ask every part of the fleet to land; exit 0 if a part was seen, 1 if none was."""
+    from gcs.coordination import wire
+    from gcs.coordination.part import CoordinationError, open_client
+
+    if fleet.endswith((".yaml", ".yml")) and Path(fleet).is_file():
+        from gcs.mission.fleet import load_fleet
+
+        fleet = load_fleet(Path(fleet)).name
+    try:
+        wire.check_id(fleet, "fleet name")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    session = open_client(endpoint)
+    try:
+        time.sleep(0.2)  # the routes to the parts' subscribers settle
+        a = wire.Abort(origin="user", vehicle=None, kind="user", message=reason[:500], t_s=None)
+        session.put(wire.key(fleet, "abort"), wire.encode_abort(a))
+        parts = sorted(wire.part_of_key(str(r.ok.key_expr)) for r in
+                       session.liveliness().get(wire.key(fleet, "alive", "*"), timeout=wait_s) if r.ok is not None)
+        time.sleep(0.2)  # the abort reaches the router before the session closes
+    finally:
+        session.close()
+    if not parts:
+        raise CoordinationError(f"abort sent, but no part of fleet {fleet!r} is running on {endpoint}; "
+                                "check the fleet name and the endpoint")
+    progress(f"abort sent to fleet {fleet!r} on {endpoint}: {len(parts)} part(s) running ({', '.join(parts)})")
+    return 0
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    return router_main(args.listen or [DEFAULT_ENDPOINT], progress=lambda line: print(line, flush=True))
+
+
+def cmd_abort(args: argparse.Namespace) -> int:
+    return abort_main(args.coordinate, args.fleet, args.reason, progress=lambda line: print(line, flush=True))
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    r = sub.add_parser("router", help="run a Zenoh router for fleet coordination and telemetry "
+                                      "(loopback by default; docs/fleet-coordination.md)")
+    r.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                   help=f"endpoint to listen on (repeatable; default {DEFAULT_ENDPOINT})")
+    r.set_defaults(func=cmd_router)
+    a = sub.add_parser("abort", help="ask every ground-station part of a fleet to land (docs/fleet-coordination.md)")
+    a.add_argument("fleet", help="the fleet's name (or its fleet file)")
+    a.add_argument("--coordinate", default=DEFAULT_ENDPOINT, metavar="ENDPOINT",
+                   help=f"the router the parts use (default {DEFAULT_ENDPOINT})")
+    a.add_argument("--reason", default="abort asked by the user (gcs abort)", help="recorded in every part")
+    a.set_defaults(func=cmd_abort)
+
+
+def add_fly_arguments(f: argparse.ArgumentParser) -> None:
+    f.add_argument("--vehicles", default=None, metavar="IDS",
+                   help="fleet only: fly only these vehicles (comma-separated ids), a part of the fleet "
+                        "coordinated with the other parts over --coordinate (docs/fleet-coordination.md)")
+    f.add_argument("--coordinate", default=None, metavar="ENDPOINT",
+                   help="fleet only: the Zenoh router the fleet's parts share, e.g. tcp/127.0.0.1:7447")
+    f.add_argument("--coordinate-timeout", type=float, default=30.0, metavar="S",
+                   help="s to wait for every part to agree on the joint plan (default 30)")
+
+
+def part_vehicles(text: str | None, fleet_ids: list[str], fleet: str) -> list[str]:
+    """--vehicles cf1,cf2 -> those ids, in fleet order; None: the whole fleet. MissionError for unknown or
+    repeated ids."""
+    if text is None:
+        return list(fleet_ids)
+    ids = [x.strip() for x in text.split(",")]
+    if not all(ids):
+        raise UsageError(f"--vehicles {text!r}: an empty id; give comma-separated vehicle ids, e.g. "
+                         f"--vehicles {','.join(fleet_ids[:2])}")
+    twice = sorted({x for x in ids if ids.count(x) > 1})
+    if twice:
+        raise UsageError(f"--vehicles {text!r}: {', '.join(twice)} named twice; name each vehicle once")
+    unknown = [x for x in ids if x not in fleet_ids]
+    if unknown:
+        raise MissionError(f"--vehicles {text!r}: {', '.join(unknown)} not in fleet {fleet!r} "
+                           f"(its vehicles: {', '.join(fleet_ids)}); use those ids")
+    return [x for x in fleet_ids if x in ids]
+
+
+def fly_part(request: Any, args: argparse.Namespace, progress: Callable[[str], None]) -> int:
+    """`gcs fly FLEET --vehicles IDS --coordinate ENDPOINT`: fly this part of the fleet."""
+    from gcs.cli import gcs_version
+    from gcs.coordination.part import FleetPart
+    from gcs.mission.fleet import is_fleet_file, load_fleet
+    from gcs.runtime.fleet_fly import fly_fleet
+
+    if args.coordinate is None:
+        raise UsageError("--vehicles needs --coordinate ENDPOINT (the router the other parts use), e.g. "
+                         f"--coordinate {DEFAULT_ENDPOINT}; or drop --vehicles to fly the whole fleet here")
+    if not is_fleet_file(args.mission):
+        raise UsageError(f"{args.mission}: --vehicles / --coordinate are for fleet files (docs/mission-file.md, "
+                         "'Fleet missions'); drop them for a single mission")
+    if not args.coordinate_timeout > 0:
+        raise UsageError(f"--coordinate-timeout {args.coordinate_timeout:g}: must be > 0 s")
+    fleet = load_fleet(args.mission)
+    fleet_ids = [v.id for v in fleet.vehicles]
+    mine = part_vehicles(args.vehicles, fleet_ids, fleet.name)
+    from gcs.coordination import wire
+
+    try:
+        wire.check_id(fleet.name, "fleet name")
+    except ValueError as exc:
+        raise MissionError(f"{fleet.source}: {exc}; rename the fleet to coordinate it") from None
+    part = FleetPart(fleet.name, mine, fleet_ids, args.coordinate, timeout_s=args.coordinate_timeout,
+                     gcs_version=gcs_version())
+    with part:
+        return fly_fleet(request, progress=progress, part=part)

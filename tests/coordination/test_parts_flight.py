@@ -1,0 +1,172 @@
+"""Two ground-station processes, each flying a part of one fleet, through a `gcs router` process on loopback:
+the shared plan (same digest or refused), the distributed lockstep clock and shared start (the same numbers
+as the one-process fleet), the common abort (a vehicle's fault in one part lands the other part's vehicle),
+a killed part (its liveliness token vanishes: a fault of its vehicles)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.coordination.conftest import SHORT, finish, start_part
+from tests.processes import ROOT
+
+
+def load(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+@pytest.fixture(scope="module")
+def two_parts(router, tmp_path_factory):
+    base = tmp_path_factory.mktemp("parts")
+    a = start_part(SHORT, "a1", router, base / "a")
+    b = start_part(SHORT, "b2", router, base / "b")
+    ra, rb = finish(a), finish(b)
+    one = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(base / "one"),
+                          "--perfect-sensing", "--telemetry", "off"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=120, check=False)
+    return ra, rb, one, base
+
+
+def test_two_parts_agree_on_one_digest_and_both_complete(two_parts):
+    (ca, oa, ea), (cb, ob, eb), _one, base = two_parts
+    assert ca == 0, oa[-1500:] + ea
+    assert cb == 0, ob[-1500:] + eb
+    fa, fb = load(base / "a" / "fleet.json"), load(base / "b" / "fleet.json")
+    for f, mine, other in ((fa, "a1", "b2"), (fb, "b2", "a1")):
+        assert f["completed"]
+        assert f["faults"] == []
+        assert [v["id"] for v in f["vehicles"]] == [mine]
+        c = f["coordination"]
+        assert c["part"]["vehicles"] == [mine]
+        assert [p["vehicles"] for p in c["parts_seen"]] == [[other]]
+        assert c["aborts_received"] == []
+        assert c["parts_lost"] == []
+        assert c["malformed_frames"] == 0
+        assert len(c["digest"]) == 64
+        # only this part's vehicle has a folder; the other's plan is the other part's
+        assert (base / ("a" if mine == "a1" else "b") / mine / "summary.json").exists()
+        assert not (base / ("a" if mine == "a1" else "b") / other).exists()
+    ca_, cb_ = fa["coordination"], fb["coordination"]
+    assert ca_["digest"] == cb_["digest"] == ca_["parts_seen"][0]["digest"] == cb_["parts_seen"][0]["digest"]
+    assert ca_["parts_seen"][0]["part"] == cb_["part"]["id"]
+    assert cb_["parts_seen"][0]["part"] == ca_["part"]["id"]
+
+
+def test_the_distributed_lockstep_flies_the_numbers_of_the_one_process_fleet(two_parts):
+    """One clock across processes: the same shared start (vehicle time) and, tick for tick, the same flights."""
+    _a, _b, one, base = two_parts
+    assert one.returncode == 0, one.stderr
+    fa, fb, f1 = (load(base / p / "fleet.json") for p in ("a", "b", "one"))
+    assert fa["shared_start_vehicle_time_s"] is not None
+    assert fa["shared_start_vehicle_time_s"] == fb["shared_start_vehicle_time_s"] == f1["shared_start_vehicle_time_s"]
+    assert fa["coordination"]["shared_start_vehicle_time_s"] == fa["shared_start_vehicle_time_s"]
+    for part, vid in (("a", "a1"), ("b", "b2")):
+        s, s1 = load(base / part / vid / "summary.json"), load(base / "one" / vid / "summary.json")
+        assert s["estimate_wait_ticks"] == s1["estimate_wait_ticks"]
+        assert s["iae_ticks"] == s1["iae_ticks"]
+        assert s["iae"] == pytest.approx(s1["iae"], abs=1e-12)  # perfect sensing, same seeds: identical
+        assert s["max_position_error_m"] == pytest.approx(s1["max_position_error_m"], abs=1e-12)
+        assert s["landing"]["touchdown_confirmed"] is True
+
+
+def test_cross_part_pairs_keep_the_certified_bound_and_a_measured_separation(two_parts):
+    _a, _b, _one, base = two_parts
+    fa, f1 = load(base / "a" / "fleet.json"), load(base / "one" / "fleet.json")
+    (p,), (p1,) = fa["pairs"], f1["pairs"]
+    assert (p["a"], p["b"]) == ("a1", "b2")
+    assert p["certified_min_scaled"] == pytest.approx(p1["certified_min_scaled"], abs=1e-12)
+    assert p["certified_min_scaled"] >= 1.0 - 1e-6
+    assert "1 pair(s)" in fa["coordination"]["cross_part_note"]
+    for k in ("measured_estimate", "measured_planned_estimate"):
+        m, m1 = p[k], p1[k]  # measured across parts from both parts' estimates on the bus, vs in one process
+        assert m["samples"] == m1["samples"] > 0
+        assert m["scaled"] == pytest.approx(m1["scaled"], abs=1e-3)  # positions travel rounded to 0.1 mm
+        assert m["distance_m"] == pytest.approx(m1["distance_m"], abs=2e-4)
+        assert m["t_vehicle_s"] == m1["t_vehicle_s"]
+        assert m["scaled"] >= 1.0
+    assert p["measured_truth"] is None  # the other part's truth stays on its machine: not measured, null
+
+
+def _variant(tmp_path: Path, old: str, new: str, name: str) -> Path:
+    text = SHORT.read_text()
+    assert old in text
+    path = tmp_path / name
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def test_a_part_with_a_changed_fleet_file_is_refused_by_both_and_nothing_flies(router, tmp_path):
+    changed = _variant(tmp_path, "[0.3, 0.5, 0.25]", "[0.3, 0.55, 0.25]", "fleet-2-changed.yaml")
+    a = start_part(SHORT, "a1", router, tmp_path / "a")
+    b = start_part(changed, "b2", router, tmp_path / "b")
+    (ca, _oa, ea), (cb, _ob, eb) = finish(a), finish(b)
+    assert (ca, cb) == (1, 1), ea + eb
+    for err in (ea, eb):
+        line = err.strip().splitlines()[-1]
+        assert line.startswith("error: fleet 'fleet-2-short': part ")
+        assert "joint-plan digest" in line
+        assert "same fleet file" in line
+        assert "nothing flew" in line
+        assert "Traceback" not in err
+    assert not (tmp_path / "a").exists()
+    assert not (tmp_path / "b").exists()
+
+
+def test_a_vehicle_fault_in_one_part_lands_the_other_part_by_the_fleet_policy(router, tmp_path):
+    # b2 is pushed by a constant 0.03 N along x: its tracking error passes 0.3 m (its own abort, exit 5)
+    pushed = _variant(tmp_path, "    system_id: 12\n", "    system_id: 12\n    link: {url: 'sitl?force=0.03,0,0'}\n",
+                      "fleet-2-pushed.yaml")
+    a = start_part(pushed, "a1", router, tmp_path / "a")
+    b = start_part(pushed, "b2", router, tmp_path / "b")
+    (ca, oa, ea), (cb, ob, eb) = finish(a), finish(b)
+    assert cb == 5, ob[-1500:] + eb
+    fa, fb = load(tmp_path / "a" / "fleet.json"), load(tmp_path / "b" / "fleet.json")
+    assert fb["faults"][0]["vehicle"] == "b2"
+    assert "tracking error" in fb["faults"][0]["message"]
+    # part a: the fault arrived over the bus from part b, and a1 landed by the fleet's policy (land_all)
+    got = fa["coordination"]["aborts_received"]
+    assert [x["vehicle"] for x in got] == ["b2"]
+    assert got[0]["part"] == fb["coordination"]["part"]["id"]
+    assert fa["faults"][0]["vehicle"] == "b2"
+    assert fa["faults"][0]["part"] == got[0]["part"]
+    assert not fa["completed"]
+    (va1,) = fa["vehicles"]
+    assert va1["asked_to_land_by_policy"]
+    assert not va1["completed"]
+    s = load(tmp_path / "a" / "a1" / "summary.json")
+    assert s["exit_reason"].startswith("interrupted")
+    assert s["landing"]["touchdown_confirmed"] is True
+    assert ca == s["exit_code"] == 130, oa[-1500:] + ea
+    # a1 stopped tracking within two ticks of b2's fault: the other part holds the same fleet time
+    t_fault = fb["faults"][0]["t_s"]
+    events = [json.loads(x) for x in (tmp_path / "a" / "a1" / "events.jsonl").read_text().splitlines()]
+    landing = [e for e in events if e["kind"] == "phase" and "land" in e["message"]]
+    assert landing
+    assert landing[0]["t_s"] <= t_fault + 0.021
+
+
+def test_a_killed_part_counts_as_a_fault_of_its_vehicles_and_the_other_part_lands(router, tmp_path):
+    a = start_part(SHORT, "a1", router, tmp_path / "a")
+    b = start_part(SHORT, "b2", router, tmp_path / "b")
+    for line in b.stdout:  # b2 is tracking its plan: kill its ground station (its emulator dies with it)
+        if line.startswith("b2:     track t="):
+            break
+    b.send_signal(signal.SIGKILL)
+    b.communicate(timeout=30)
+    ca, oa, ea = finish(a)
+    fa = load(tmp_path / "a" / "fleet.json")
+    lost = fa["coordination"]["parts_lost"]
+    assert [x["vehicles"] for x in lost] == [["b2"]]
+    assert fa["faults"][0]["kind"] == "part_lost"
+    assert fa["faults"][0]["vehicle"] == "b2"
+    s = load(tmp_path / "a" / "a1" / "summary.json")
+    assert s["exit_reason"].startswith("interrupted")
+    assert s["landing"]["touchdown_confirmed"] is True
+    assert ca == 130, oa[-1500:] + ea
+    assert not fa["completed"]
