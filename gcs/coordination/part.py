@@ -59,7 +59,8 @@ def open_client(endpoint: str) -> Any:
     try:
         return zenoh.open(zenoh.Config.from_json5(zenoh_client_json5(endpoint)))
     except Exception as exc:  # zenoh's ZError
-        raise CoordinationError(f"--coordinate {endpoint}: cannot reach a Zenoh router there ({str(exc)[:160]}); "
+        reason = str(exc).split(" at /", 1)[0][:160]  # zenoh appends its source path
+        raise CoordinationError(f"--coordinate {endpoint}: cannot reach a Zenoh router there ({reason}); "
                                 "start one (gcs router --listen ENDPOINT) or fix the endpoint") from None
 
 

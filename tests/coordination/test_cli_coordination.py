@@ -1,0 +1,76 @@
+"""The coordination command line: one-line errors with the CLI's exit codes, `gcs router` (its signals, a
+taken port), `gcs abort` (a part waiting for the others refuses to fly; nobody there: exit 1)."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from gcs.cli import main
+from tests.coordination.conftest import SHORT, finish, free_port, start_part
+from tests.processes import ROOT, start_ready, stop
+
+
+@pytest.mark.parametrize(("argv", "code", "needle"), [
+    (["--vehicles", "a1"], 2, "--vehicles needs --coordinate ENDPOINT"),
+    (["--vehicles", "a1,a1", "--coordinate", "tcp/127.0.0.1:1"], 2, "a1 named twice"),
+    (["--vehicles", "a1,zz", "--coordinate", "tcp/127.0.0.1:1"], 2,
+     "zz not in fleet 'fleet-2-short' (its vehicles: a1, b2)"),
+    (["--vehicles", "a1,", "--coordinate", "tcp/127.0.0.1:1"], 2, "an empty id"),
+    (["--vehicles", "a1", "--coordinate", "tcp/127.0.0.1:1", "--coordinate-timeout", "0"], 2, "must be > 0 s"),
+    (["--vehicles", "a1", "--coordinate", "127.0.0.1:7447"], 1, "not of the form PROTO/HOST:PORT"),
+    (["--vehicles", "a1", "--coordinate", "tcp/127.0.0.1:1"], 1, "cannot reach a Zenoh router there"),
+])
+def test_part_command_line_errors_are_one_line_with_the_cli_exit_codes(argv, code, needle, capsys, tmp_path):
+    out = tmp_path / "flight"
+    assert main(["fly", str(SHORT), "--out", str(out), "--telemetry", "off", *argv]) == code
+    err = capsys.readouterr().err
+    assert err.startswith("error: ")
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_a_single_mission_refuses_the_part_options(capsys):
+    assert main(["fly", "missions/paper.yaml", "--vehicles", "cf1", "--coordinate", "tcp/127.0.0.1:1"]) == 2
+    assert "are for fleet files" in capsys.readouterr().err
+
+
+def test_router_refuses_a_taken_port_and_ends_on_ctrl_c_with_130(router):
+    taken = subprocess.run([sys.executable, "-m", "gcs.cli", "router", "--listen", router], cwd=ROOT,
+                           capture_output=True, text=True, timeout=30, check=False)
+    assert taken.returncode == 1
+    assert "the address is in use" in taken.stderr
+    assert len(taken.stderr.strip().splitlines()) == 1
+    proc, endpoint = start_ready([sys.executable, "-m", "gcs.cli", "router", "--listen",
+                                  f"tcp/127.0.0.1:{free_port()}"])
+    assert endpoint.startswith("tcp/127.0.0.1:")
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(10) == 130
+    stop(proc)
+
+
+def test_gcs_abort_stops_a_part_waiting_for_the_others_before_anything_flies(router, tmp_path):
+    a = start_part(SHORT, "a1", router, tmp_path / "a")
+    for line in a.stdout:
+        if "waiting for the other parts" in line:
+            break
+    ab = subprocess.run([sys.executable, "-m", "gcs.cli", "abort", "fleet-2-short", "--coordinate", router,
+                         "--reason", "test: big red button"], cwd=ROOT, capture_output=True, text=True,
+                        timeout=30, check=False)
+    assert ab.returncode == 0, ab.stderr
+    assert "1 part(s) running (a1-" in ab.stdout
+    code, _out, err = finish(a)
+    assert code == 1
+    assert "aborted before take-off by user (test: big red button); nothing flew" in err
+    assert not (tmp_path / "a").exists()
+
+
+def test_gcs_abort_with_no_part_running_says_so_and_exits_1(router):
+    ab = subprocess.run([sys.executable, "-m", "gcs.cli", "abort", str(SHORT), "--coordinate", router], cwd=ROOT,
+                        capture_output=True, text=True, timeout=30, check=False)
+    assert ab.returncode == 1
+    assert "no part of fleet 'fleet-2-short' is running" in ab.stderr
