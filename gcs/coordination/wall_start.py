@@ -1,0 +1,87 @@
+"""The real-time fleet's start across ground-station parts: one instant on the wall clock (UNIX time).
+
+In real time there is no shared vehicle time to wait on (each part's loop runs on its own wall clock), so
+the parts agree on an instant instead: once every part is ready (every vehicle's estimate converged), the
+part that flies the lowest vehicle id (``leader``) publishes ``start_at_unix_s = now + margin_s``
+(gcs/coordination/wire.py ``encode_start``) and every part's gate opens when its own wall clock reaches
+that instant. The skew between parts is the machines' clock offset: they must be NTP-synchronized (on
+one machine, zero). A start instant already past (beyond ``late_tolerance_s``, e.g. a message held up)
+or more than ``max_ahead_s`` ahead is refused (``problem`` says why, and the gate stays shut: the part's
+estimate wait then ends with "the fleet's shared start did not come", landing nothing that never flew).
+
+Not wired into a flight yet (the one-process real-time fleet does not exist on main); tested alone with
+an injected wall clock (tests/coordination/test_wall_start.py).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+
+
+class WallStart:
+    def __init__(self, leader: bool, publish: Callable[[float], None], margin_s: float = 2.0,
+                 wall: Callable[[], float] = time.time, late_tolerance_s: float = 0.5,
+                 max_ahead_s: float = 60.0) -> None:
+        if not 0.0 < margin_s <= max_ahead_s:
+            raise ValueError(f"margin_s {margin_s!r} must be in (0, max_ahead_s = {max_ahead_s:g}]")
+        self.leader = leader
+        self._publish = publish
+        self.margin_s = margin_s
+        self._wall = wall
+        self.late_tolerance_s = late_tolerance_s
+        self.max_ahead_s = max_ahead_s
+        self._lock = threading.Lock()
+        self.start_at_unix_s: float | None = None
+        self.origin: str | None = None
+        self.problem: str | None = None
+        self.ignored: list[tuple[str, float]] = []  # later, different start messages (the first one holds)
+
+    @staticmethod
+    def leader_of(vehicles: list[str], all_vehicles: list[str]) -> bool:
+        """This part leads if it flies the lowest vehicle id of the fleet."""
+        return min(all_vehicles) in vehicles
+
+    def all_ready(self) -> float | None:
+        """Every part is ready: the leader picks and publishes the instant (once); others wait for it."""
+        with self._lock:
+            if not self.leader or self.start_at_unix_s is not None or self.problem is not None:
+                return self.start_at_unix_s
+            self.start_at_unix_s = self._wall() + self.margin_s
+            self.origin = "self"
+            t = self.start_at_unix_s
+        self._publish(t)
+        return t
+
+    def received(self, origin: str, start_at_unix_s: float) -> None:
+        """The leader's start message (also this part's own, echoed back: the same value, no change)."""
+        now = self._wall()
+        with self._lock:
+            if self.start_at_unix_s is not None:
+                if start_at_unix_s != self.start_at_unix_s:
+                    self.ignored.append((origin, start_at_unix_s))
+                return
+            if not math.isfinite(start_at_unix_s):
+                self.problem = f"start instant from {origin} is {start_at_unix_s!r}, not a time"
+                return
+            if start_at_unix_s < now - self.late_tolerance_s:
+                self.problem = (f"start instant from {origin} is {now - start_at_unix_s:.3f} s in the past on this "
+                                "machine's clock; are the machines NTP-synchronized?")
+                return
+            if start_at_unix_s > now + self.max_ahead_s:
+                self.problem = (f"start instant from {origin} is {start_at_unix_s - now:.1f} s ahead (more than "
+                                f"{self.max_ahead_s:g} s); are the machines NTP-synchronized?")
+                return
+            self.start_at_unix_s, self.origin = start_at_unix_s, origin
+
+    def open(self) -> bool:
+        """The gate: True from the agreed instant on (never, without one or after a problem)."""
+        with self._lock:
+            t = self.start_at_unix_s
+        return t is not None and self.problem is None and self._wall() >= t
+
+    def gate(self, _vid: str) -> Callable[[float], bool]:
+        """A FlightRunner ``start_gate`` (its argument, the vehicle's time, is not used: wall time is)."""
+        return lambda _t_s: self.open()

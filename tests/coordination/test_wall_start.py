@@ -1,0 +1,58 @@
+"""The real-time start instant across parts (gcs/coordination/wall_start.py), with an injected wall clock
+and the start message passed over the real wire encoding."""
+
+from __future__ import annotations
+
+import pytest
+
+from gcs.coordination import wire
+from gcs.coordination.wall_start import WallStart
+
+
+class Wall:
+    def __init__(self, t: float) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_the_leader_picks_one_instant_and_every_part_opens_at_it():
+    wall = Wall(1_700_000_000.0)
+    sent: list[bytes] = []
+    lead = WallStart(True, lambda t: sent.append(wire.encode_start("cf1-aaaaaa", t)), margin_s=2.0, wall=wall)
+    other = WallStart(False, lambda t: pytest.fail("only the leader publishes"), wall=wall)
+    assert WallStart.leader_of(["cf1", "cf2"], ["cf3", "cf1", "cf2", "cf4"])
+    assert not WallStart.leader_of(["cf3", "cf4"], ["cf3", "cf1", "cf2", "cf4"])
+    assert other.all_ready() is None  # a follower waits for the leader's message
+    t = lead.all_ready()
+    assert t == wall.t + 2.0
+    assert lead.all_ready() == t  # once
+    assert len(sent) == 1
+    origin, got = wire.decode_start(sent[0])
+    other.received(origin, got)
+    lead.received(origin, got)  # its own message echoed: no change
+    gates = [lead.gate("cf1"), other.gate("cf3")]
+    wall.t += 1.999
+    assert [g(0.0) for g in gates] == [False, False]
+    wall.t += 0.001
+    assert [g(0.0) for g in gates] == [True, True]
+    other.received("cf9-bbbbbb", t + 5.0)  # a second, different start: ignored, recorded
+    assert other.start_at_unix_s == t
+    assert other.ignored == [("cf9-bbbbbb", t + 5.0)]
+
+
+@pytest.mark.parametrize(("offset_s", "needle"), [(-0.6, "in the past"), (61.0, "ahead (more than 60 s)"),
+                                                  (float("inf"), "not a time")])
+def test_a_start_instant_past_or_too_far_ahead_is_refused_and_the_gate_stays_shut(offset_s, needle):
+    wall = Wall(1_700_000_000.0)
+    ws = WallStart(False, lambda t: None, wall=wall)
+    ws.received("cf1-aaaaaa", wall.t + offset_s)
+    assert needle in ws.problem
+    wall.t += 1000.0
+    assert not ws.gate("cf3")(0.0)
+
+
+def test_a_margin_outside_its_range_is_a_value_error():
+    with pytest.raises(ValueError, match="margin_s"):
+        WallStart(True, lambda t: None, margin_s=0.0)
