@@ -121,7 +121,8 @@ class FleetPart:
             ]
             block = zenoh.CongestionControl.BLOCK
             self._pub_hello = s.declare_publisher(wire.key(f, "hello", self.part_id), congestion_control=block)
-            self._pub_clock = s.declare_publisher(wire.key(f, "clock", self.part_id), congestion_control=block)
+            self._pub_clock = s.declare_publisher(wire.key(f, "clock", self.part_id), congestion_control=block,
+                                                  express=True)  # no batching: one step waits on it
         except BaseException:
             self.close()
             raise

@@ -1,0 +1,104 @@
+"""Cost of the distributed lockstep barrier (run by hand: python tests/benchmarks/bench_fleet_parts.py
+[--sizes 2,4] [--repeats 3]).
+
+The same N-vehicle fleet (tests/benchmarks/bench_fleet_fly.py's parallel hops) flown in lockstep with
+perfect sensing and telemetry off, two ways, alternating in the same process run: one `gcs fly FLEET.yaml`
+(one process, N runner threads on one FleetClock), and two `gcs fly FLEET.yaml --vehicles ... --coordinate`
+processes with N/2 vehicles each through one `gcs router` process on loopback (the barrier crosses
+processes: each step a clock message to the router and on to the other part). Prints per way the median
+wall time of the whole command (both parts: until the last ends), the wall per flight-second, the ratio
+two-parts / one-process, and the parts' agreement time. Both parts plan the whole fleet (that is part of
+the cost).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_fleet_fly import fleet_text
+
+ROOT = Path(__file__).resolve().parents[2]
+BASE = [sys.executable, "-m", "gcs.cli", "fly"]
+FLAGS = ["--perfect-sensing", "--telemetry", "off"]
+
+
+def flown_s(folder: Path, ids: list[str]) -> float:
+    return max(max(end for _, end in json.loads((folder / v / "summary.json").read_text())["phases_s"].values())
+               + 0.5 for v in ids)  # the timeline starts 0.5 s before t = 0
+
+
+def one_process(path: Path, out: Path, ids: list[str]) -> tuple[float, float]:
+    t = time.perf_counter()
+    p = subprocess.run([*BASE, str(path), "--out", str(out), *FLAGS], cwd=ROOT, capture_output=True, text=True,
+                       check=False)
+    wall = time.perf_counter() - t
+    if p.returncode != 0:
+        raise SystemExit(f"one-process fleet failed ({p.returncode}): {p.stderr[-500:]}")
+    return wall, flown_s(out, ids)
+
+
+def two_parts(path: Path, out: Path, ids: list[str], endpoint: str) -> tuple[float, float, float]:
+    half = len(ids) // 2
+    split = [ids[:half], ids[half:]]
+    t = time.perf_counter()
+    procs = [subprocess.Popen([*BASE, str(path), "--vehicles", ",".join(s), "--coordinate", endpoint,
+                               "--out", str(out / f"p{k}"), *FLAGS], cwd=ROOT, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True) for k, s in enumerate(split)]
+    errs = [p.communicate()[1] for p in procs]
+    wall = time.perf_counter() - t
+    if any(p.returncode != 0 for p in procs):
+        raise SystemExit(f"two-part fleet failed: {[p.returncode for p in procs]} {errs}")
+    agreed = max(json.loads((out / f"p{k}" / "fleet.json").read_text())["coordination"]["agreed_after_s"]
+                 for k in range(2))
+    flown = max(flown_s(out / f"p{k}", s) for k, s in enumerate(split))
+    return wall, flown, agreed
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="2,4")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    router = subprocess.Popen([sys.executable, "-m", "gcs.cli", "router", "--listen", endpoint], cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert router.stdout.readline().startswith("READY")
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start "
+          "(other sessions share it); lockstep, perfect sensing, telemetry off")
+    print("  N  way             wall[s]  flown[s]  wall/flight-s  ratio  agreed[s]")
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            root = Path(tmp)
+            for n in [int(x) for x in args.sizes.split(",")]:
+                path = root / f"fleet-{n}.yaml"
+                path.write_text(fleet_text(n))
+                ids = [f"v{i + 1}" for i in range(n)]
+                ones, twos = [], []
+                for k in range(args.repeats):  # alternate, so load drifts hit both ways alike
+                    ones.append(one_process(path, root / f"one-{n}-{k}", ids))
+                    twos.append(two_parts(path, root / f"two-{n}-{k}", ids, endpoint))
+                w1, f1 = statistics.median(r[0] for r in ones), ones[-1][1]
+                w2, f2 = statistics.median(r[0] for r in twos), twos[-1][1]
+                ag = statistics.median(r[2] for r in twos)
+                print(f"{n:>3}  one process   {w1:>8.2f} {f1:>9.2f} {w1 / f1:>14.3f}   1.00")
+                print(f"{n:>3}  two parts     {w2:>8.2f} {f2:>9.2f} {w2 / f2:>14.3f} {w2 / w1:>6.2f} {ag:>10.2f}")
+    finally:
+        router.terminate()
+        router.wait(10)
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()
