@@ -180,13 +180,31 @@ class FleetPart:
             if c is not None:
                 self._pub_clock.put(wire.encode_clock(c))
 
-    def publish_fault(self, vehicle: str, t_s: float, kind: str, message: str) -> None:
+    def publish_fault(self, vehicle: str, t_s: float | None, kind: str, message: str) -> None:
         """A vehicle of this part faulted: every other part applies the fleet's policy."""
         a = wire.Abort(origin=self.part_id, vehicle=vehicle, kind=kind, message=message[:500], t_s=t_s)
         try:
             self._session.put(wire.key(self.fleet, "abort"), wire.encode_abort(a))
         except Exception as exc:  # the router is gone: the other parts see this part's token vanish instead
             self.publish_errors.append(f"{type(exc).__name__}: {str(exc)[:200]}")
+
+    def wrap_run(self, run: Callable[[int, Callable[[], bool]], None]) -> Callable[[int, Callable[[], bool]], None]:
+        """fly_fleet's per-vehicle run with its stop flag (Ctrl-C, SIGTERM) watched: the first time the
+        operator stops this part, every other part is told (kind "interrupted"), so its vehicles follow the
+        fleet's policy, as the other vehicles of one process would (they leave the plan's certificate too)."""
+        told = threading.Event()
+
+        def wrapped(i: int, stop: Callable[[], bool]) -> None:
+            def watched() -> bool:
+                hit = stop()
+                if hit and not told.is_set():
+                    told.set()
+                    self.publish_fault(self.vehicles[0], None, "interrupted",
+                                       f"part {self.part_id} (vehicles {','.join(self.vehicles)}) was stopped by "
+                                       "its operator (Ctrl-C or SIGTERM): its vehicles land")
+                return hit
+            run(i, watched)
+        return wrapped
 
     # ---- receiving (zenoh's threads: never raise) -----------------------------------------------
     def _on_hello(self, sample: Any) -> None:

@@ -222,7 +222,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, part
     progress(f"flying fleet {fleet.name!r}: {len(ids)} vehicles in lockstep, on a vehicle's fault: {policy}, "
              f"record in {folder}{where}")
     try:
-        _fly_all(ids, run)
+        _fly_all(ids, run if part is None else part.wrap_run(run))  # a part's Ctrl-C is told to the other parts
     finally:
         if part is not None:
             part.finish(watches)  # its tracks out, the other parts' in (cross-part separation)

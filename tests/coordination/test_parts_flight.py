@@ -170,3 +170,54 @@ def test_a_killed_part_counts_as_a_fault_of_its_vehicles_and_the_other_part_land
     assert s["landing"]["touchdown_confirmed"] is True
     assert ca == 130, oa[-1500:] + ea
     assert not fa["completed"]
+
+
+def _until_tracking(proc: subprocess.Popen, vid: str) -> None:
+    for line in proc.stdout:
+        if line.startswith(f"{vid}:     track t="):
+            return
+    raise AssertionError(f"{vid} never tracked: {proc.stderr.read()[-1500:]}")
+
+
+def test_an_operator_stopping_one_part_lands_the_other_part_by_the_policy(router, tmp_path):
+    a = start_part(SHORT, "a1", router, tmp_path / "a")
+    b = start_part(SHORT, "b2", router, tmp_path / "b")
+    _until_tracking(b, "b2")
+    b.send_signal(signal.SIGINT)  # Ctrl-C: b2 lands, and part a is told
+    (ca, oa, ea), (cb, _ob, eb) = finish(a), finish(b)
+    assert cb == 130, eb
+    fa, fb = load(tmp_path / "a" / "fleet.json"), load(tmp_path / "b" / "fleet.json")
+    assert fa["faults"][0]["kind"] == "interrupted"
+    assert fa["faults"][0]["part"] == fb["coordination"]["part"]["id"]
+    assert ca == 130, oa[-1500:] + ea
+    for part, vid in (("a", "a1"), ("b", "b2")):
+        s = load(tmp_path / part / vid / "summary.json")
+        assert s["exit_reason"] == "interrupted: landed"
+        assert s["landing"]["touchdown_confirmed"] is True
+    (p,) = fa["pairs"]  # both parts published their tracks: the cross-part pair is measured, landings included
+    assert p["measured_estimate"]["samples"] > 0
+    assert p["measured_estimate"]["scaled"] >= 1.0
+
+
+def test_a_lost_router_lands_every_part(tmp_path):
+    from tests.coordination.conftest import free_port
+    from tests.processes import start_ready
+
+    router, endpoint = start_ready([sys.executable, "-m", "gcs.cli", "router", "--listen",
+                                    f"tcp/127.0.0.1:{free_port()}"])
+    a = start_part(SHORT, "a1", endpoint, tmp_path / "a")
+    b = start_part(SHORT, "b2", endpoint, tmp_path / "b")
+    _until_tracking(b, "b2")
+    router.send_signal(signal.SIGKILL)
+    router.wait(10)
+    for proc, part, vid, other in ((a, "a", "a1", "b2"), (b, "b", "b2", "a1")):
+        code, out, err = finish(proc)
+        assert code == 130, out[-1500:] + err
+        f = load(tmp_path / part / "fleet.json")
+        assert f["faults"][0]["kind"] == "part_lost"
+        assert f["faults"][0]["vehicle"] == other
+        s = load(tmp_path / part / vid / "summary.json")
+        assert s["exit_reason"] == "interrupted: landed"
+        assert s["landing"]["touchdown_confirmed"] is True
+        assert f["pairs"][0]["measured_estimate"]["scaled"] is None  # no tracks came: null, not made up
+        assert "their pairs are null" in f["coordination"]["cross_part_note"]
