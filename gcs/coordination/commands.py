@@ -9,6 +9,7 @@ SIGTERM / Ctrl-C end a router with 143 / 130 (gcs/signals.py, raised in the main
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import ipaddress
 import json
 import time
@@ -182,6 +183,9 @@ def fly_part(request: Any, args: argparse.Namespace, progress: Callable[[str], N
         wire.check_id(fleet.name, "fleet name")
     except ValueError as exc:
         raise MissionError(f"{fleet.source}: {exc}; rename the fleet to coordinate it") from None
+    if request.telemetry and request.zenoh_config is None and not request.zenoh_connect:
+        # the telemetry bus also reaches the router: `gcs dashboard --connect ENDPOINT` sees every part's vehicles
+        request = dataclasses.replace(request, zenoh_connect=(args.coordinate,))
     part = FleetPart(fleet.name, mine, fleet_ids, args.coordinate, timeout_s=args.coordinate_timeout,
                      gcs_version=gcs_version())
     with part:

@@ -221,3 +221,27 @@ def test_a_lost_router_lands_every_part(tmp_path):
         assert s["landing"]["touchdown_confirmed"] is True
         assert f["pairs"][0]["measured_estimate"]["scaled"] is None  # no tracks came: null, not made up
         assert "their pairs are null" in f["coordination"]["cross_part_note"]
+
+
+def test_every_part_s_telemetry_reaches_one_subscriber_on_the_router(router, tmp_path):
+    """Telemetry on: each part's bus also connects to the router, so one dashboard there sees the whole fleet."""
+    import collections
+
+    import zenoh
+
+    from gcs.coordination.part import zenoh_client_json5
+
+    got: collections.Counter = collections.Counter()
+    session = zenoh.open(zenoh.Config.from_json5(zenoh_client_json5(router)))
+    try:
+        sub = session.declare_subscriber("flatgcs/v1/**", lambda s: got.update([str(s.key_expr).split("/")[2]]))
+        procs = {v: start_part(SHORT, v, router, tmp_path / v, "--telemetry", "on") for v in ("a1", "b2")}
+        codes = {v: finish(p) for v, p in procs.items()}
+        sub.undeclare()
+    finally:
+        session.close()
+    for v, (code, out, err) in codes.items():
+        assert code == 0, out[-1500:] + err
+        zs = load(tmp_path / v / v / "summary.json")["telemetry"]["sinks"]["zenoh"]
+        assert zs["dropped"] == 0
+        assert got[v] == zs["handled"]  # every message each part published (ticks, events, link, flight)
