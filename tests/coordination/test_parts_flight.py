@@ -1,6 +1,7 @@
 """Two ground-station processes, each flying a part of one fleet, through a `gcs router` process on loopback:
 the shared plan (same digest or refused), the distributed lockstep clock and shared start (the same numbers
-as the one-process fleet), the common abort (a vehicle's fault in one part lands the other part's vehicle),
+as the one-process fleet, with malformed frames and a ghost part on the bus all along), the common abort
+(a vehicle's fault in one part lands the other part's vehicle),
 a killed part (its liveliness token vanishes: a fault of its vehicles)."""
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -21,12 +23,45 @@ def load(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
+JUNK = [b"", b"\xff\x00junk", b"[1, 2]", b'{"schema": "flatgcs-fleet", "version": 1, "kind": "clock", "part": 7}',
+        b'{"schema": "flatgcs-fleet", "version": 99, "kind": "abort"}']
+
+
+def _spam(endpoint: str, stop: threading.Event) -> None:
+    """Malformed frames on every coordination key, and a well-formed hello from a part that holds no
+    liveliness token (so is not alive), until stop: the parts must count and ignore them all."""
+    import zenoh
+
+    from gcs.coordination import wire
+    from gcs.coordination.part import zenoh_client_json5
+
+    ghost = wire.encode_hello(wire.Hello("zz-000000", ("b2",), "0" * 64, "0.0.0", "agreed"))
+    session = zenoh.open(zenoh.Config.from_json5(zenoh_client_json5(endpoint)))
+    try:
+        keys = [wire.key("fleet-2-short", k, "zz-000000") for k in ("hello", "clock", "tracks")]
+        keys.append(wire.key("fleet-2-short", "abort"))
+        while not stop.wait(0.05):
+            for k in keys:
+                for junk in JUNK:
+                    session.put(k, junk)
+            session.put(keys[0], ghost)
+    finally:
+        session.close()
+
+
 @pytest.fixture(scope="module")
 def two_parts(router, tmp_path_factory):
     base = tmp_path_factory.mktemp("parts")
+    stop = threading.Event()
+    spammer = threading.Thread(target=_spam, args=(router, stop), daemon=True)
+    spammer.start()
     a = start_part(SHORT, "a1", router, base / "a")
     b = start_part(SHORT, "b2", router, base / "b")
-    ra, rb = finish(a), finish(b)
+    try:
+        ra, rb = finish(a), finish(b)
+    finally:
+        stop.set()
+        spammer.join(10)
     one = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(base / "one"),
                           "--perfect-sensing", "--telemetry", "off"], cwd=ROOT, capture_output=True, text=True,
                          timeout=120, check=False)
@@ -47,7 +82,7 @@ def test_two_parts_agree_on_one_digest_and_both_complete(two_parts):
         assert [p["vehicles"] for p in c["parts_seen"]] == [[other]]
         assert c["aborts_received"] == []
         assert c["parts_lost"] == []
-        assert c["malformed_frames"] == 0
+        assert c["malformed_frames"] > 0  # the junk frames were seen, counted and dropped
         assert len(c["digest"]) == 64
         # only this part's vehicle has a folder; the other's plan is the other part's
         assert (base / ("a" if mine == "a1" else "b") / mine / "summary.json").exists()
