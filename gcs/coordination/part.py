@@ -173,12 +173,11 @@ class FleetPart:
             self._changed.wait(HELLO_PERIOD_S)
             self._changed.clear()
 
-    def _clock_loop(self) -> None:
-        assert self.remote is not None
-        while not self._stop.is_set():
-            c = self.remote.next_local(0.2)
-            if c is not None:
-                self._pub_clock.put(wire.encode_clock(c))
+    def _send_clock(self, c: wire.ClockState) -> None:
+        try:
+            self._pub_clock.put(wire.encode_clock(c))
+        except Exception as exc:  # the session is closing or the router is gone: the token tells the others
+            self.publish_errors.append(f"clock: {type(exc).__name__}: {str(exc)[:200]}")
 
     def publish_fault(self, vehicle: str, t_s: float | None, kind: str, message: str) -> None:
         """A vehicle of this part faulted: every other part applies the fleet's policy."""
@@ -338,11 +337,8 @@ class FleetPart:
         self.parts_seen = [{"part": h.part, "vehicles": list(h.vehicles), "digest": h.digest,
                             "gcs_version": h.gcs_version, "host": h.host, "pid": h.pid}
                            for h in sorted(others.values(), key=lambda h: h.vehicles)]
-        self.remote = RemoteParts(self.part_id, others)
+        self.remote = RemoteParts(self.part_id, others, send=self._send_clock)  # sent in the vehicle's thread
         self._set_state("flying")
-        t = threading.Thread(target=self._clock_loop, name="gcs-coord-clock", daemon=True)
-        t.start()
-        self._threads.append(t)
         progress(f"coordination: agreed with {len(others)} other part(s) "
                  f"({'; '.join(p['part'] + ': ' + ','.join(p['vehicles']) for p in self.parts_seen) or 'none'}) "
                  f"after {self.agreed_after_s:.2f} s")

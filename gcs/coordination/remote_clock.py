@@ -9,8 +9,11 @@ time of its vehicles still flying) every time it moves, and with it its start re
 earlier one than) its floor at step k + 1, so every part's shared start flips at the same step, exactly
 as the one-process SharedStart argues.
 
-No zenoh here: the part's session (gcs/coordination/part.py) feeds ``update`` from the wire and sends
-what ``next_local`` hands it. A part that vanished or ended is ``drop``-ped: the others no longer wait.
+No zenoh here: the part's session (gcs/coordination/part.py) feeds ``update`` from the wire and gives
+``send``, which publishes each new own state at once in the vehicle's thread (about 10 % less wall time
+than a sender thread in tests/benchmarks/bench_fleet_parts.py, N = 2: 5.78-6.15 s against 6.31-7.10 s,
+load 5-7); without ``send``, ``next_local`` hands the states to a relay (the tests). A part that vanished
+or ended is ``drop``-ped: the others no longer wait.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ from gcs.coordination.wire import ClockState
 class RemoteParts:
     """What this part knows of the other parts' clocks, and the latest of its own to publish."""
 
-    def __init__(self, own: str, parts: Iterable[str], start_s: float = 0.0) -> None:
+    def __init__(self, own: str, parts: Iterable[str], start_s: float = 0.0,
+                 send: Callable[[ClockState], None] | None = None) -> None:
         self.own = own
         self._floor = dict.fromkeys(parts, start_s)
         self._ready: dict[str, float | None] = dict.fromkeys(self._floor)
@@ -37,6 +41,9 @@ class RemoteParts:
         self._out = threading.Condition()
         self._mine = ClockState(own, 0, start_s, None, True)
         self._sent_seq = -1
+        # send: publish each new own state at once, in the caller's thread (the vehicle's, under the clock's
+        # lock): one thread hand-off less per step than a sender thread calling next_local
+        self._send = send
 
     def bind(self, wake: Callable[[], None]) -> None:
         """The FleetClock's wake-up (it takes the clock's lock and notifies its waiters)."""
@@ -87,6 +94,9 @@ class RemoteParts:
                 return
             self._mine = ClockState(self.own, m.seq + 1, floor_s, m.ready_s, active)
             self._out.notify_all()
+            mine = self._mine
+        if self._send is not None:
+            self._send(mine)
 
     def local_ready(self, ready_s: float | None) -> None:
         """This part's start readiness (called by its SharedStart, under the clock's lock)."""
@@ -96,6 +106,9 @@ class RemoteParts:
                 return
             self._mine = ClockState(self.own, m.seq + 1, m.floor_s, ready_s, m.active)
             self._out.notify_all()
+            mine = self._mine
+        if self._send is not None:
+            self._send(mine)
 
     def next_local(self, timeout_s: float) -> ClockState | None:
         """The latest own state not yet sent (coalesced: each message is the whole state), or None."""
