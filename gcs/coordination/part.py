@@ -169,7 +169,11 @@ class FleetPart:
 
     def _hello_loop(self) -> None:
         while not self._stop.is_set():
-            self._put_hello()
+            try:
+                self._put_hello()
+            except Exception as exc:  # the router went away: the liveliness tokens tell every part
+                if len(self.publish_errors) < 10:
+                    self.publish_errors.append(f"hello: {type(exc).__name__}: {str(exc)[:200]}")
             self._changed.wait(HELLO_PERIOD_S)
             self._changed.clear()
 
