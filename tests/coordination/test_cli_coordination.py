@@ -3,6 +3,7 @@ taken port), `gcs abort` (a part waiting for the others refuses to fly; nobody t
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -74,3 +75,29 @@ def test_gcs_abort_with_no_part_running_says_so_and_exits_1(router):
                         capture_output=True, text=True, timeout=30, check=False)
     assert ab.returncode == 1
     assert "no part of fleet 'fleet-2-short' is running" in ab.stderr
+
+
+def test_loopback_is_told_apart_and_the_router_config_has_scouting_off():
+    from gcs.coordination.commands import is_loopback, router_json5
+
+    assert is_loopback("tcp/127.0.0.1:7447")
+    assert is_loopback("tcp/localhost:7447")
+    assert is_loopback("tcp/[::1]:7447")
+    assert not is_loopback("tcp/0.0.0.0:7447")
+    assert not is_loopback("tcp/10.0.0.2:7447")
+    assert not is_loopback("tcp/lab-router:7447")
+    conf = json.loads(router_json5(["tcp/127.0.0.1:7447"]))
+    assert conf["mode"] == "router"
+    assert conf["scouting"] == {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
+    assert conf["connect"]["endpoints"] == []
+
+
+def test_one_part_for_the_whole_fleet_flies_it_alone(router, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--coordinate", router, "--out",
+                           str(tmp_path / "f"), "--perfect-sensing", "--telemetry", "off"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr
+    f = json.loads((tmp_path / "f" / "fleet.json").read_text())
+    assert [v["id"] for v in f["vehicles"]] == ["a1", "b2"]
+    assert f["coordination"]["parts_seen"] == []
+    assert f["pairs"][0]["measured_truth"]["scaled"] >= 1.0  # both vehicles here: measured as in one process
