@@ -280,3 +280,22 @@ def test_every_part_s_telemetry_reaches_one_subscriber_on_the_router(router, tmp
         zs = load(tmp_path / v / v / "summary.json")["telemetry"]["sinks"]["zenoh"]
         assert zs["dropped"] == 0
         assert got[v] == zs["handled"]  # every message each part published (ticks, events, link, flight)
+
+
+def test_under_continue_the_other_part_flies_on_and_records_the_fault(router, tmp_path):
+    text = SHORT.read_text().replace("on_vehicle_fault: land_all", "on_vehicle_fault: continue").replace(
+        "    system_id: 12\n", "    system_id: 12\n    link: {url: 'sitl?force=0.03,0,0'}\n")
+    path = tmp_path / "fleet-2-continue.yaml"
+    path.write_text(text)
+    a = start_part(path, "a1", router, tmp_path / "a")
+    b = start_part(path, "b2", router, tmp_path / "b")
+    (ca, oa, ea), (cb, _ob, eb) = finish(a), finish(b)
+    assert cb == 5, eb
+    assert ca == 0, oa[-1500:] + ea
+    fa = load(tmp_path / "a" / "fleet.json")
+    assert fa["on_vehicle_fault"] == "continue"
+    assert [x["vehicle"] for x in fa["faults"]] == ["b2"]  # recorded, not acted on
+    assert fa["completed"]
+    (va1,) = fa["vehicles"]
+    assert va1["completed"]
+    assert not va1["asked_to_land_by_policy"]
