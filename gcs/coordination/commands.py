@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 import ipaddress
 import json
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -162,7 +163,7 @@ def part_vehicles(text: str | None, fleet_ids: list[str], fleet: str) -> list[st
 def fly_part(request: Any, args: argparse.Namespace, progress: Callable[[str], None]) -> int:
     """`gcs fly FLEET --vehicles IDS --coordinate ENDPOINT`: fly this part of the fleet."""
     from gcs.cli import gcs_version
-    from gcs.coordination.part import FleetPart
+    from gcs.coordination.part import FleetPart, zenoh_client_json5
     from gcs.mission.fleet import is_fleet_file, load_fleet
     from gcs.runtime.fleet_fly import fly_fleet
 
@@ -183,10 +184,16 @@ def fly_part(request: Any, args: argparse.Namespace, progress: Callable[[str], N
         wire.check_id(fleet.name, "fleet name")
     except ValueError as exc:
         raise MissionError(f"{fleet.source}: {exc}; rename the fleet to coordinate it") from None
-    if request.telemetry and request.zenoh_config is None and not request.zenoh_connect:
-        # the telemetry bus also reaches the router: `gcs dashboard --connect ENDPOINT` sees every part's vehicles
-        request = dataclasses.replace(request, zenoh_connect=(args.coordinate,))
     part = FleetPart(fleet.name, mine, fleet_ids, args.coordinate, timeout_s=args.coordinate_timeout,
                      gcs_version=gcs_version())
-    with part:
-        return fly_fleet(request, progress=progress, part=part)
+    with tempfile.TemporaryDirectory(prefix="gcs-part-") as tmp:
+        if request.telemetry and request.zenoh_config is None and request.zenoh_listen is None \
+                and not request.zenoh_connect:
+            # telemetry as a client of the router: one `gcs dashboard --connect ENDPOINT` sees every part's
+            # vehicles (with multicast and gossip off, a router does not forward between two peers)
+            conf = Path(tmp) / "telemetry.json5"
+            conf.write_text(zenoh_client_json5(args.coordinate))
+            request = dataclasses.replace(request, zenoh_config=conf)
+            progress(f"telemetry: through the router {args.coordinate} (gcs dashboard --connect {args.coordinate})")
+        with part:
+            return fly_fleet(request, progress=progress, part=part)

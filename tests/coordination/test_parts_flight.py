@@ -262,12 +262,10 @@ def test_every_part_s_telemetry_reaches_one_subscriber_on_the_router(router, tmp
     """Telemetry on: each part's bus also connects to the router, so one dashboard there sees the whole fleet."""
     import collections
 
-    import zenoh
-
-    from gcs.coordination.part import zenoh_client_json5
+    from gcs.dashboard.commands import bus_config
 
     got: collections.Counter = collections.Counter()
-    session = zenoh.open(zenoh.Config.from_json5(zenoh_client_json5(router)))
+    session = bus_config(None, [router], 7447).open_session()  # the session `gcs dashboard --connect` opens
     try:
         sub = session.declare_subscriber("flatgcs/v1/**", lambda s: got.update([str(s.key_expr).split("/")[2]]))
         procs = {v: start_part(SHORT, v, router, tmp_path / v, "--telemetry", "on") for v in ("a1", "b2")}
