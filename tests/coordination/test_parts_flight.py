@@ -93,8 +93,15 @@ def test_two_parts_agree_on_one_digest_and_both_complete(two_parts):
     assert cb_["parts_seen"][0]["part"] == ca_["part"]["id"]
 
 
+def _flown(two_parts) -> None:
+    """Both parts and the one-process fleet completed (their console's end on failure)."""
+    (ca, oa, ea), (cb, ob, eb), one, _base = two_parts
+    assert (ca, cb, one.returncode) == (0, 0, 0), oa[-1200:] + ea + ob[-1200:] + eb + one.stdout[-800:] + one.stderr
+
+
 def test_the_distributed_lockstep_flies_the_numbers_of_the_one_process_fleet(two_parts):
     """One clock across processes: the same shared start (vehicle time) and, tick for tick, the same flights."""
+    _flown(two_parts)
     _a, _b, one, base = two_parts
     assert one.returncode == 0, one.stderr
     fa, fb, f1 = (load(base / p / "fleet.json") for p in ("a", "b", "one"))
@@ -111,6 +118,7 @@ def test_the_distributed_lockstep_flies_the_numbers_of_the_one_process_fleet(two
 
 
 def test_cross_part_pairs_keep_the_certified_bound_and_a_measured_separation(two_parts):
+    _flown(two_parts)
     _a, _b, _one, base = two_parts
     fa, f1 = load(base / "a" / "fleet.json"), load(base / "one" / "fleet.json")
     (p,), (p1,) = fa["pairs"], f1["pairs"]
