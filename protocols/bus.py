@@ -8,6 +8,8 @@ Keys, per vehicle (``<vid>`` matches ``[A-Za-z0-9_-]{1,32}``)::
     flatgcs/v1/<vid>/event    JSON, phase changes, warnings, failures
     flatgcs/v1/<vid>/link     JSON, link statistics (about 1 Hz)
     flatgcs/v1/<vid>/flight   JSON, the flight description (once at start, and on query)
+    flatgcs/v1/<fid>/fleet    JSON, a fleet's description (once at start, and on query); <fid> is
+                              fleet_key_chunk(fleet name), not a vehicle id
 
 Every payload carries the schema version. Binary payloads start with a 4-byte header
 ``b"FG" + version (u8) + schema id (u8)``; JSON payloads have ``"schema"`` and ``"version"`` keys.
@@ -26,7 +28,7 @@ from typing import Any
 SCHEMA_VERSION = 2  # 2: the tick carries thrust_scale (docs/telemetry.md)
 KEY_ROOT = "flatgcs/v1"
 KEY_ALL = KEY_ROOT + "/**"
-KINDS = ("tick", "event", "link", "flight")
+KINDS = ("tick", "event", "link", "flight", "fleet")
 MAGIC = b"FG"
 SCHEMA_ID_TICK = 1
 VEHICLE_ID_RE = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
@@ -244,7 +246,8 @@ class FlightDescription:
     room_max_W: Vec3 | None = None
 
 
-_JSON_SCHEMAS = {"event": "flatgcs.event", "link": "flatgcs.link", "flight": "flatgcs.flight"}
+_JSON_SCHEMAS = {"event": "flatgcs.event", "link": "flatgcs.link", "flight": "flatgcs.flight",
+                 "fleet": "flatgcs.fleet"}
 
 
 def _dumps(kind: str, body: dict[str, Any]) -> bytes:
@@ -384,7 +387,89 @@ def decode_flight(payload: bytes | bytearray | memoryview) -> FlightDescription:
     )
 
 
-BusValue = TickMessage | EventMessage | LinkMessage | FlightDescription
+# --- fleet: what a dashboard needs to show several vehicles as one fleet ----------------------------
+@dataclass(frozen=True)
+class FleetPair:
+    """One pair of a fleet's joint plan: its certified separation (gcs.planning.fleet.PairSeparation)."""
+
+    a: str
+    b: str
+    certified_min_scaled: float | None  # min over the plan's t of ||(p_b - p_a) / r|| is at least this; None: unknown
+    certified_min_distance_m: float | None  # m, min over t of |p_b - p_a| is at least this
+    t_from_s: float | None = None  # s, the plan interval where the scaled bound is smallest
+    t_to_s: float | None = None
+
+
+@dataclass(frozen=True)
+class FleetDescription:
+    """A fleet flown from one ground station: its name, vehicle ids, separation radii, pairs (world z-up, SI)."""
+
+    fleet: str  # the fleet file's name
+    vehicle_ids: tuple[str, ...]
+    separation_m: Vec3  # m, radii of the separation ellipsoid: separated when ||(p_b - p_a) / r|| >= 1
+    pairs: tuple[FleetPair, ...]  # closest certified first
+    on_vehicle_fault: str = "land_all"  # the fleet's fault policy (land_all | hold | continue)
+
+
+def fleet_key_chunk(name: str) -> str:
+    """The key chunk of a fleet's description: its name with every character outside [A-Za-z0-9_-]
+    replaced by ``_``, cut to 32 characters (``flatgcs/v1/<chunk>/fleet``)."""
+    chunk = re.sub(r"[^A-Za-z0-9_-]", "_", str(name))[:32]
+    return chunk or "fleet"
+
+
+def _opt_num(v: Any, name: str) -> float | None:
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise BusDecodeError(f"fleet field {name!r} = {v!r} is not a number or null")
+    return float(v)
+
+
+def encode_fleet(f: FleetDescription) -> bytes:
+    """FleetDescription -> JSON payload (a certified figure not known is null)."""
+    for vid in f.vehicle_ids:
+        check_vehicle_id(vid)
+
+    def num(x: float | None) -> float | None:
+        return None if x is None else float(x)
+
+    return _dumps("fleet", {
+        "fleet": str(f.fleet), "vehicle_ids": list(f.vehicle_ids), "separation_m": [float(r) for r in f.separation_m],
+        "on_vehicle_fault": str(f.on_vehicle_fault),
+        "pairs": [{"a": p.a, "b": p.b, "certified_min_scaled": num(p.certified_min_scaled),
+                   "certified_min_distance_m": num(p.certified_min_distance_m),
+                   "t_from_s": num(p.t_from_s), "t_to_s": num(p.t_to_s)} for p in f.pairs],
+    })
+
+
+def decode_fleet(payload: bytes | bytearray | memoryview) -> FleetDescription:
+    """JSON payload -> FleetDescription; BusDecodeError on anything else (pairs must name the fleet's vehicles)."""
+    d = _loads("fleet", payload)
+    k = "fleet"
+    ids = d.get("vehicle_ids")
+    if not isinstance(ids, list) or not ids or not all(isinstance(v, str) and VEHICLE_ID_RE.match(v) for v in ids):
+        raise BusDecodeError("fleet field 'vehicle_ids' must be a non-empty list of valid vehicle ids")
+    if len(set(ids)) != len(ids):
+        raise BusDecodeError("fleet field 'vehicle_ids' names a vehicle twice")
+    r = _vecs(d, "separation_m", k, None)
+    if len(r) != 3 or not all(math.isfinite(x) and x > 0 for x in r):
+        raise BusDecodeError("fleet field 'separation_m' must be 3 positive numbers")
+    raw = d.get("pairs")
+    if not isinstance(raw, list) or not all(isinstance(p, dict) for p in raw):
+        raise BusDecodeError("fleet field 'pairs' is not a list of objects")
+    pairs = []
+    for p in raw:
+        a, b = p.get("a"), p.get("b")
+        if a not in ids or b not in ids or a == b:
+            raise BusDecodeError(f"fleet pair {a!r}-{b!r} does not name two vehicles of the fleet")
+        pairs.append(FleetPair(a, b, *(_opt_num(p.get(n), n) for n in (
+            "certified_min_scaled", "certified_min_distance_m", "t_from_s", "t_to_s"))))
+    return FleetDescription(fleet=_str(d, "fleet", k), vehicle_ids=tuple(ids), separation_m=r, pairs=tuple(pairs),
+                            on_vehicle_fault=_str(d, "on_vehicle_fault", k))
+
+
+BusValue = TickMessage | EventMessage | LinkMessage | FlightDescription | FleetDescription
 
 
 def decode(kind: str, payload: bytes | bytearray | memoryview) -> BusValue:
@@ -397,6 +482,8 @@ def decode(kind: str, payload: bytes | bytearray | memoryview) -> BusValue:
         return decode_link(payload)
     if kind == "flight":
         return decode_flight(payload)
+    if kind == "fleet":
+        return decode_fleet(payload)
     raise BusDecodeError(f"unknown stream kind {kind!r}")
 
 

@@ -19,8 +19,8 @@ class BusMessage:
     """One decoded message: which vehicle, which stream, the decoded value."""
 
     vehicle_id: str
-    kind: str  # tick | event | link | flight
-    value: Any  # bus.TickMessage | bus.EventMessage | bus.LinkMessage | bus.FlightDescription
+    kind: str  # tick | event | link | flight | fleet (then vehicle_id is the fleet's key chunk)
+    value: Any  # bus.TickMessage | bus.EventMessage | bus.LinkMessage | bus.FlightDescription | bus.FleetDescription
 
 
 class BusSubscriber:
@@ -54,7 +54,16 @@ class BusSubscriber:
 
     def request_flights(self, timeout_s: float = 2.0) -> list[BusMessage]:
         """Ask every running ground station for its flight description (for a late-joining dashboard)."""
-        sel = self._selector[: -len("*")] + "flight"
+        return self.request("flight", timeout_s)
+
+    def request_fleets(self, timeout_s: float = 1.0) -> list[BusMessage]:
+        """Ask every running ground station for its fleet description (``flatgcs/v1/*/fleet``); their
+        BusMessage.vehicle_id is the fleet's key chunk (protocols.bus.fleet_key_chunk)."""
+        return self.request("fleet", timeout_s) if self._selector == f"{bus.KEY_ROOT}/*/*" else []
+
+    def request(self, kind: str, timeout_s: float) -> list[BusMessage]:
+        """Query ``<selector>/<kind>`` (the publishers' queryables) and decode the replies."""
+        sel = self._selector[: -len("*")] + kind
         out = []
         for reply in self._session.get(sel, timeout=timeout_s):
             ok = getattr(reply, "ok", None)
