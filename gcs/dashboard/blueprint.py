@@ -46,6 +46,18 @@ def default_blueprint(vehicle_id: str, flight: FlightDescription | None = None) 
     """
     import rerun.blueprint as rrb
 
+    return rrb.Blueprint(vehicle_layout(vehicle_id, flight), collapse_panels=True)
+
+
+def vehicle_layout(vehicle_id: str, flight: FlightDescription | None = None, *, name: str | None = None,
+                   own_scene: bool = False) -> Any:
+    """One vehicle's whole layout (3D + events on the left, the plot tabs on the right) as one container.
+
+    name: the container's name (a fleet's tab per vehicle); own_scene: its 3D view shows the room, the
+    anchors and this vehicle only (a fleet's recording holds every vehicle under /world).
+    """
+    import rerun.blueprint as rrb
+
     p = plots_root(vehicle_id)
     by_path = {s.path: s for s in SERIES}
     ranges = axis_ranges(flight)
@@ -62,7 +74,9 @@ def default_blueprint(vehicle_id: str, flight: FlightDescription | None = None) 
     whole_flight = rrb.VisibleTimeRange(
         TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
     )
-    scene = rrb.Spatial3DView(origin="/world", name="3D: room, anchors, plan, flown path", time_ranges=whole_flight)
+    contents = ["$origin", "$origin/room", "$origin/anchors", f"$origin/{vehicle_id}/**"] if own_scene else None
+    scene = rrb.Spatial3DView(origin="/world", name="3D: room, anchors, plan, flown path", time_ranges=whole_flight,
+                              contents=contents)
     positions = ("position/x", "position/y", "position/z")
     overview = rrb.Vertical(
         rrb.Horizontal(*(view(q) for q in positions)), view("attitude"), view("thrust"), view("error"),
@@ -80,7 +94,4 @@ def default_blueprint(vehicle_id: str, flight: FlightDescription | None = None) 
         link,
         name="Plots",
     )
-    return rrb.Blueprint(
-        rrb.Horizontal(rrb.Vertical(scene, events(), row_shares=[3, 1]), tabs, column_shares=[1, 1]),
-        collapse_panels=True,
-    )
+    return rrb.Horizontal(rrb.Vertical(scene, events(), row_shares=[3, 1]), tabs, column_shares=[1, 1], name=name)

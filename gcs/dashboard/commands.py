@@ -90,6 +90,8 @@ def dashboard_main(
             desc = "yes" if run.flights.get(vid) else "no"
             progress(f"dashboard: {vid}: {n} ticks, {run.events.get(vid, 0)} events, "
                      f"{run.links.get(vid, 0)} link samples, flight description {desc}")
+        for name, n in sorted(run.fleets.items()):
+            progress(f"dashboard: fleet {name!r}: its vehicles in one recording ({n} fleet descriptions received)")
         if run.bad_payloads:
             progress(f"dashboard: {run.bad_payloads} payloads rejected (last: {run.last_error})")
         if server is not None and not exit_when_done:
@@ -110,11 +112,17 @@ def replay_main(
     mission_path: Path | None = None,
     progress: Callable[[str], None] = print,
 ) -> int:
-    """Rebuild a saved flight's dashboard: .rrd (default FLIGHT_DIR/replay.rrd), native viewer or web."""
+    """Rebuild a saved flight's dashboard: .rrd (default FLIGHT_DIR/replay.rrd), native viewer or web.
+    A fleet folder (fleet.json, one folder per vehicle) becomes ONE recording of every vehicle."""
+    from gcs.dashboard.fleet_replay import is_fleet_dir, replay_fleet
     from gcs.dashboard.flight_dir import replay
     from gcs.mission import load_mission
 
+    if is_fleet_dir(flight_dir) and mission_path is not None:
+        raise GcsError(f"--mission {mission_path}: a fleet folder's vehicles carry their own settings; drop --mission")
     mission = load_mission(mission_path) if mission_path is not None else None
+    if is_fleet_dir(flight_dir):
+        replay = _replay_fleet_as(replay_fleet)
     if serve_port is not None:
         server = _serve(serve_port, grpc_port, progress)
         try:
@@ -131,13 +139,36 @@ def replay_main(
     return 0
 
 
+def _replay_fleet_as(replay_fleet: Callable) -> Callable:
+    return lambda folder, target, _mission: _FleetReplayed(*replay_fleet(folder, target))
+
+
+class _FleetReplayed:
+    """What replay_main says of a replayed fleet (the single replay's RecordedFlight fields it prints)."""
+
+    def __init__(self, doc: dict, recs: dict) -> None:
+        self.ticks = [s for r in recs.values() for s in r.ticks]
+        self.events = [e for r in recs.values() for e in r.events]
+        self.vehicle_id = f"fleet {doc.get('fleet')!r} ({', '.join(recs)})"
+
+
 def report_main(flight_dir: Path, *, out: Path | None = None, mission_path: Path | None = None,
                 progress: Callable[[str], None] = print) -> int:
     """Write the PNG figures and the IAE table of a saved flight."""
+    from gcs.dashboard.fleet_replay import is_fleet_dir, read_fleet_json
     from gcs.dashboard.report import report
     from gcs.mission import load_mission
 
     mission = load_mission(mission_path) if mission_path is not None else None
+    if is_fleet_dir(flight_dir):  # a fleet: each vehicle's report in its own folder (or OUT/<id>/)
+        if mission_path is not None:
+            raise GcsError(f"--mission {mission_path}: a fleet folder's vehicles carry their own settings; "
+                           "drop --mission")
+        for v in read_fleet_json(flight_dir)["vehicles"]:
+            sub = Path(flight_dir) / str(v.get("folder", v["id"]))
+            for p in report(sub, None if out is None else Path(out) / v["id"], None):
+                progress(f"wrote {p}")
+        return 0
     for p in report(flight_dir, out, mission):
         progress(f"wrote {p}")
     return 0

@@ -20,6 +20,7 @@ class DashboardRun:
     events: dict[str, int] = field(default_factory=dict)
     links: dict[str, int] = field(default_factory=dict)
     flights: dict[str, int] = field(default_factory=dict)
+    fleets: dict[str, int] = field(default_factory=dict)  # fleet name -> fleet descriptions received
     bad_payloads: int = 0
     last_error: str | None = None
 
@@ -34,29 +35,32 @@ def run_dashboard(
     duration_s: float | None = None,
     progress: Callable[[str], None] = print,
 ) -> DashboardRun:
-    """Feed one RerunDashboard per vehicle seen on the bus until done / idle / duration / Ctrl-C.
+    """Feed one RerunDashboard per vehicle seen on the bus (one recording per fleet: the vehicles a fleet
+    description names, gcs/dashboard/fleet_live.py) until done / idle / duration / Ctrl-C.
 
     exit_when_done: stop once every vehicle seen has reported the phase "done".
     idle_exit_s: stop when nothing arrived for that long after the first message.
     """
-    from gcs.dashboard.recorder import RerunDashboard
+    from gcs.dashboard.fleet_live import BoardRouter
     from gcs.telemetry.subscriber import BusSubscriber
 
     run = DashboardRun()
-    dashboards: dict[str, RerunDashboard] = {}
     done: set[str] = set()
     t_start = time.monotonic()
     last_rx = None
-
-    def board(vid: str) -> RerunDashboard:
-        if vid not in dashboards:
-            rid = f"{vid}-{time.time():.0f}"
-            dashboards[vid] = RerunDashboard(target_for(vid), vid, blocking=True, recording_id=rid)
-            progress(f"dashboard: vehicle {vid}")
-        return dashboards[vid]
-
     sub = BusSubscriber(config, vehicle_id)
+
+    def ask_fleets() -> list:
+        got = sub.request_fleets(timeout_s=0.5)
+        for m in got:
+            run.fleets[m.value.fleet] = run.fleets.get(m.value.fleet, 0) + 1
+        return [m.value for m in got]
+
+    router = BoardRouter(target_for, ask_fleets=ask_fleets, progress=progress)
+    dashboards, board = router.seen, router.board
     try:
+        for f in ask_fleets():
+            router.add_fleet(f)
         for m in sub.request_flights(timeout_s=1.0):
             board(m.vehicle_id).set_flight(m.value)
             run.flights[m.vehicle_id] = run.flights.get(m.vehicle_id, 0) + 1
@@ -72,6 +76,10 @@ def run_dashboard(
             if m is None:
                 continue
             last_rx = time.monotonic()
+            if m.kind == "fleet":
+                run.fleets[m.value.fleet] = run.fleets.get(m.value.fleet, 0) + 1
+                router.add_fleet(m.value)
+                continue
             b = board(m.vehicle_id)
             counts = {"tick": run.ticks, "event": run.events, "link": run.links, "flight": run.flights}[m.kind]
             counts[m.vehicle_id] = counts.get(m.vehicle_id, 0) + 1
@@ -92,6 +100,5 @@ def run_dashboard(
     finally:
         run.bad_payloads, run.last_error = sub.bad_payloads, sub.last_error
         sub.close()
-        for b in dashboards.values():
-            b.close()
+        router.close()
     return run

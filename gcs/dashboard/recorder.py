@@ -45,6 +45,27 @@ def quat_xyzw_from_paper_euler(roll: float, pitch: float, yaw: float) -> tuple[f
     return (x, y, z, w)
 
 
+def connect_stream(rec: Any, target: DashboardTarget, blueprint: Any = None) -> LoopbackServer | None:
+    """Send a recording stream to its target (a file, a web viewer on loopback, a running viewer, a new
+    native viewer); returns the web server it started (ServeWeb), else None."""
+    server = None
+    if isinstance(target, SaveRrd):
+        rec.save(str(target.path), default_blueprint=blueprint)
+    elif isinstance(target, ServeWeb):
+        server = LoopbackServer(target.grpc_port, target.web_port)
+        if not server.wait_ready():
+            server.stop()
+            raise RuntimeError(f"the rerun web viewer did not start on 127.0.0.1:{target.web_port}")
+        rec.connect_grpc(server.grpc_url, default_blueprint=blueprint)
+    elif isinstance(target, ConnectGrpc):
+        rec.connect_grpc(target.url, default_blueprint=blueprint)
+    elif isinstance(target, SpawnViewer):
+        rec.spawn(port=target.port, default_blueprint=blueprint)
+    else:
+        raise TypeError(f"unknown dashboard target {target!r}")
+    return server
+
+
 class RerunDashboard(QueuedSink):
     """Logs one vehicle's flight to Rerun (live viewer, .rrd file or loopback web viewer)."""
 
@@ -60,32 +81,29 @@ class RerunDashboard(QueuedSink):
         flush_period_s: float = 0.5,
         max_rows: int = 2000,
         queue_size: int = 65536,
+        recording: Any = None,
+        color: tuple[int, int, int] | None = None,
     ) -> None:
+        """recording: a RecordingStream shared with other vehicles (gcs/dashboard/fleet_recorder.py): this
+        dashboard logs its own subtrees into it and neither sends a blueprint nor disconnects it.
+        color: the vehicle's colour in a fleet (plan, trail, body, and a reference point; body labelled
+        with the id); None: the single-vehicle colours."""
         import rerun as rr
 
         self._rr = rr
         self.vehicle_id = check_vehicle_id(vehicle_id)
         self.target = target
         self._server: LoopbackServer | None = None
-        rec = rr.RecordingStream(application_id, recording_id=recording_id or str(uuid.uuid4()))
+        rec = recording if recording is not None else rr.RecordingStream(
+            application_id, recording_id=recording_id or str(uuid.uuid4()))
         # One blueprint per recording: the flight's (angle ranges from eps_c, eps_d) when it is known here,
         # else sent by the worker with the flight description or, lacking one, before the first data.
         bp = default_blueprint(vehicle_id, flight) if flight is not None else None
-        self._blueprint_sent = flight is not None
-        if isinstance(target, SaveRrd):
-            rec.save(str(target.path), default_blueprint=bp)
-        elif isinstance(target, ServeWeb):
-            self._server = LoopbackServer(target.grpc_port, target.web_port)
-            if not self._server.wait_ready():
-                self._server.stop()
-                raise RuntimeError(f"the rerun web viewer did not start on 127.0.0.1:{target.web_port}")
-            rec.connect_grpc(self._server.grpc_url, default_blueprint=bp)
-        elif isinstance(target, ConnectGrpc):
-            rec.connect_grpc(target.url, default_blueprint=bp)
-        elif isinstance(target, SpawnViewer):
-            rec.spawn(port=target.port, default_blueprint=bp)
-        else:
-            raise TypeError(f"unknown dashboard target {target!r}")
+        self._blueprint_sent = flight is not None or recording is not None
+        self._shared = recording is not None
+        self._color = color
+        if recording is None:
+            self._server = connect_stream(rec, target, bp)
         self._rec = rec
         self._flight: FlightDescription | None = None
         self._iae = RunningIAE()
@@ -174,6 +192,8 @@ class RerunDashboard(QueuedSink):
     def _finish(self) -> None:
         self._send_blueprint(None)  # a recording that got nothing still carries the layout
         self._flush()
+        if self._shared:  # the fleet's recording: its owner flushes and disconnects it
+            return
         self._rec.flush()
         self._rec.disconnect()
 
@@ -203,10 +223,17 @@ class RerunDashboard(QueuedSink):
         rec.log(f"{w}/waypoints", rr.Points3D(wp, radii=0.06, colors=[(220, 40, 40)],
                                               labels=[f"W{i} t={t:g} s" for i, t in enumerate(f.waypoint_times_s)]),
                 static=True)
+        c = self._color
         rec.log(f"{w}/plan", rr.LineStrips3D([np.asarray(f.plan_p_W, dtype=float).reshape(-1, 3)],
-                                             colors=[(220, 40, 40)], radii=0.01, labels=["plan"]), static=True)
-        rec.log(f"{w}/vehicle/body", rr.Boxes3D(half_sizes=[(0.046, 0.046, 0.01)], colors=[(40, 90, 220)],
-                                                fill_mode="solid"), static=True)
+                                             colors=[c or (220, 40, 40)], radii=0.01,
+                                             labels=[f"{self.vehicle_id} plan" if c else "plan"]), static=True)
+        rec.log(f"{w}/vehicle/body", rr.Boxes3D(half_sizes=[(0.046, 0.046, 0.01)], colors=[c or (40, 90, 220)],
+                                                fill_mode="solid", labels=[self.vehicle_id] if c else None),
+                static=True)
+        if c is not None:  # a fleet: the trail and the reference point in the vehicle's colour
+            rec.log(f"{w}/flown", rr.Points3D.from_fields(colors=[c], radii=[0.006]), static=True)
+            rec.log(f"{w}/reference/point", rr.Points3D([(0.0, 0.0, 0.0)], colors=[c], radii=[0.025],
+                                                       labels=[f"{self.vehicle_id} ref"]), static=True)
 
     def _flush(self) -> None:
         self._last_flush = time.monotonic()
@@ -241,6 +268,9 @@ class RerunDashboard(QueuedSink):
                          columns=rr.Transform3D.columns(translation=pos, quaternion=quat))
         rec.send_columns(f"{self._w}/flown", indexes=idx,
                          columns=rr.Points3D.columns(positions=pos).partition(np.ones(n, dtype=np.int64)))
+        if self._color is not None:  # a fleet: where the vehicle should be now (a point moved by a transform)
+            ref = np.array([s.p_ref_W for s in ticks], dtype=float)
+            rec.send_columns(f"{self._w}/reference", indexes=idx, columns=rr.Transform3D.columns(translation=ref))
         self.ticks_logged += n
 
     def _send_links(self, links: list[LinkSample]) -> None:

@@ -128,10 +128,10 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     from gcs.planning.fleet_output import fleet_to_dict
 
     wall0 = time.monotonic()
-    for given, flag in ((request.link_url, "--link"), (request.dashboard, "--dashboard")):
+    for given, flag in ((request.link_url, "--link"),):
         if given:
-            raise LinkError(f"{flag} {given!r}: a fleet mission gives each vehicle its own link (vehicles[i].link) "
-                            f"and has no single dashboard yet; drop {flag}")
+            raise LinkError(f"{flag} {given!r}: a fleet mission gives each vehicle its own link (vehicles[i].link); "
+                            f"drop {flag}")
     if request.realtime or request.lockstep is False:
         raise LinkError("a fleet flies in lockstep only for now (one clock for every emulator); drop --realtime")
     fleet = load_fleet(request.mission_path)
@@ -156,6 +156,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
             bus.close()
         raise
     ids = [v.id for v in fleet.vehicles]
+    dash = _open_dashboards(request, fleet, res, folder, bus, progress)  # one recording for every vehicle
     clock = FleetClock(ids)
     start = SharedStart(clock)
     policy = fleet.settings.on_vehicle_fault
@@ -183,10 +184,11 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     def run(i: int, stop: Callable[[], bool]) -> None:
         v = fleet.vehicles[i]
         req = dataclasses.replace(request, mission_path=Path(request.mission_path), out_dir=folders[v.id],
-                                  vehicle_id=v.id, seed=request.seed + i)
+                                  vehicle_id=v.id, seed=request.seed + i, dashboard=None, rrd=False)
         slot = VehicleSlot(mission=v.mission, result=res.results[i], clock=clock.view(v.id),
                            interrupted=lambda: land_all.is_set() or stop(),
-                           sinks=(watches[v.id],), system_id=v.system_id, start_gate=start.gate(v.id), bus=bus,
+                           sinks=(watches[v.id], *dash.sinks_for(v.id)),
+                           system_id=v.system_id, start_gate=start.gate(v.id), bus=bus,
                            hold_s=(lambda: v.mission.hover_s if land_all.is_set() and not stop() else 0.0)
                            if policy == "hold" else None,  # Ctrl-C still lands at once
                            on_summary=lambda s: summaries.__setitem__(v.id, s))
@@ -207,12 +209,16 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     try:
         _fly_all(ids, run)
     finally:
+        dash.close_bus()
         if bus is not None:
             bus.close()
     fleet_doc = fleet_summary(fleet, res, ids, summaries, errors, faults, watches, folders, policy,
                               time.monotonic() - wall0, clock.waits)
     fleet_doc["shared_start_vehicle_time_s"] = start.start_s
     fleet_doc["plan"] = fleet_to_dict(res, {v: f"{v}/plan.json" for v in ids})
+    if dash.boards:
+        fleet_doc["telemetry"] = {"dashboards": {k: dataclasses.asdict(st) for k, st in
+                                                 _board_stats(dash.finish(fleet_doc)).items()}}
     tmp = folder / "fleet.json.tmp"
     tmp.write_text(json.dumps(fleet_doc, indent=1, default=str) + "\n")
     tmp.replace(folder / "fleet.json")
@@ -223,6 +229,27 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
     progress(f"fleet {fleet_doc['verdict']}: {sum(x['completed'] for x in fleet_doc['vehicles'])}/{len(ids)} "
              f"completed{note}")
     return int(fleet_doc["exit_code"])
+
+
+def _open_dashboards(request: FlyRequest, fleet: Any, res: Any, folder: Path, bus: Any,
+                     progress: Callable[[str], None]) -> Any:
+    """The fleet's description on the bus and its one recording (--dashboard, --rrd: FLIGHT/fleet.rrd),
+    every vehicle's flight description in it (gcs/dashboard/fleet_plug.py)."""
+    from gcs.dashboard.fleet_plug import FleetSinks, fleet_description_from_plan
+    from gcs.telemetry.flight import flight_description_from_result
+
+    dash = FleetSinks.open(fleet_description_from_plan(fleet, res), folder, bus=bus, dashboard=request.dashboard,
+                           serve_ports=request.serve_ports, rrd=request.rrd)
+    for v, r in zip(fleet.vehicles, res.results, strict=True):
+        dash.publish_flight(v.id, flight_description_from_result(r, v.id))
+    if dash.web_url:
+        progress(f"web viewer: {dash.web_url}")
+    return dash
+
+
+def _board_stats(stats: dict[str, Any]) -> dict[str, Any]:
+    """{target/vehicle: SinkStats} of every fleet recording, flattened."""
+    return {f"{target}/{k}": st for target, per in stats.items() for k, st in per.items()}
 
 
 def _fly_all(ids: list[str], run: Callable[[int, Callable[[], bool]], None]) -> None:

@@ -1,0 +1,55 @@
+"""The fleet blueprint: one recording for a fleet, a "Fleet" tab first and one tab per vehicle.
+
+- Fleet: the room in 3D with every vehicle (its plan, trail, body labelled with its id and reference
+  point, one colour per vehicle); the separation plot (per pair ||(p_b - p_a) / r|| from the estimates,
+  the line 1.0 = the separation ellipsoid, and the plan's certified minimum per pair); the fleet's status
+  log (every vehicle's phases, warnings, failsafes and, at the end, its verdict).
+- One tab per vehicle: the single-vehicle layout (gcs/dashboard/blueprint.py) on its own subtrees
+  (world/<id>, plots/<id>, events/<id>), its 3D view showing the room and that vehicle only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from gcs.dashboard.blueprint import vehicle_layout
+from gcs.dashboard.fleet_series import FLEET_ROOT, SEPARATION_ROOT
+from gcs.dashboard.series import TIMELINE
+from protocols.bus import FleetDescription, FlightDescription
+
+FLEET_TAB = "Fleet"
+
+
+def _radii(fleet: FleetDescription) -> str:
+    return ", ".join(f"{r:g}" for r in fleet.separation_m)
+
+
+def fleet_layout(fleet: FleetDescription) -> Any:
+    """The Fleet tab: 3D of every vehicle | separation plot over the status log."""
+    import rerun.blueprint as rrb
+
+    whole_flight = rrb.VisibleTimeRange(
+        TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
+    )
+    scene = rrb.Spatial3DView(origin="/world", time_ranges=whole_flight,
+                              name=f"3D: fleet {fleet.fleet!r}, every vehicle (plan, trail, reference point)")
+    separation = rrb.TimeSeriesView(
+        origin=f"/{SEPARATION_ROOT}",
+        name=f"Separation ||(p_b - p_a) / r||, r = ({_radii(fleet)}) m: >= 1 separated; "
+             "'certified': the plan's minimum for the pair [1]",
+    )
+    status = rrb.TextLogView(origin=f"/{FLEET_ROOT}/events", name="Fleet status: phases, faults, verdicts")
+    return rrb.Horizontal(scene, rrb.Vertical(separation, status, row_shares=[3, 2]), column_shares=[1, 1],
+                          name=FLEET_TAB)
+
+
+def fleet_blueprint(fleet: FleetDescription, flights: Mapping[str, FlightDescription] | None = None) -> Any:
+    """Tabs: Fleet, then one per vehicle (fleet order). flights: per vehicle its flight description (the
+    angle and thrust plots' y ranges); a vehicle without one gets the viewer's automatic ranges."""
+    import rerun.blueprint as rrb
+
+    flights = flights or {}
+    tabs = [fleet_layout(fleet)]
+    tabs += [vehicle_layout(v, flights.get(v), name=v, own_scene=True) for v in fleet.vehicle_ids]
+    return rrb.Blueprint(rrb.Tabs(*tabs, name=f"fleet {fleet.fleet}"), collapse_panels=True)
