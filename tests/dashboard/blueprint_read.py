@@ -15,7 +15,7 @@ class View:
     kind: str  # TimeSeries | 3D | TextLog
     name: str
     origin: str
-    query: str
+    query: str  # entity-path expressions, one a line ("$origin/**" unless the view lists its contents)
     y_range: tuple[float, float] | None
 
 
@@ -40,6 +40,10 @@ def _first(batch, suffix: str):
         return None
     value = batch.column(names[0]).to_pylist()[0]
     return value[0] if isinstance(value, list) and len(value) == 1 else value
+
+
+def _query(q: object) -> str:
+    return "\n".join(map(str, q)) if isinstance(q, list) else str(q)
 
 
 def read_blueprint(path: Path) -> Blueprint:
@@ -68,7 +72,7 @@ def read_blueprint(path: Path) -> Blueprint:
             contents = fields.get(f"{e}/ViewContents", {})
             axis = fields.get(f"{e}/ScalarAxis", {}).get("ScalarAxis:range")
             views[e] = View(e, str(d["class_identifier"]), str(d.get("ViewBlueprint:display_name")),
-                            str(d["space_origin"]), str(contents.get("ViewContents:query", "$origin/**")),
+                            str(d["space_origin"]), _query(contents.get("ViewContents:query", "$origin/**")),
                             tuple(axis) if axis else None)
         elif e.startswith("container/"):
             containers[e] = Container(e, CONTAINER_KINDS[int(d["container_kind"])],
@@ -119,12 +123,54 @@ def check_layout(bp: Blueprint) -> dict[str, list[str]]:
 def views_without_data(path: Path) -> list[str]:
     """Views of the file's blueprint whose entities (origin and below) hold no row on a timeline."""
     bp = read_blueprint(path)
-    check_layout(bp)
+    if bp.containers[bp.root].kind == "tabs":  # a fleet recording (a tab per vehicle, each with its own Tabs)
+        fleet_tabs(bp)
+    else:
+        check_layout(bp)
     rows = temporal_rows(path)
     empty = []
     for v in bp.views.values():
-        assert v.query == "$origin/**", v
-        n = sum(r for e, r in rows.items() if e == v.origin or e.startswith(v.origin.rstrip("/") + "/"))
+        n = sum(view_rows(v, rows).values())
         if n == 0:
             empty.append(f"{v.name} ({v.origin})")
     return empty
+
+
+# --- fleet recordings: a Tabs root (Fleet, then a tab per vehicle), views with explicit contents ------
+def query_exprs(v: View) -> list[str]:
+    """The view's entity-path expressions with $origin filled in ("$origin/**" for the default)."""
+    return [e.replace("$origin", v.origin.rstrip("/") or "/") for e in v.query.splitlines()]
+
+
+def view_rows(v: View, rows: Counter) -> dict[str, int]:
+    """Temporal rows of every entity the view shows ("path/**": the path and below; else the path alone)."""
+    out = {}
+    for expr in query_exprs(v):
+        assert not expr.startswith("-"), f"{v.name}: exclusions are not read here"
+        base, tree = (expr[:-3], True) if expr.endswith("/**") else (expr, False)
+        for e, n in rows.items():
+            if e == base or (tree and e.startswith(base.rstrip("/") + "/")):
+                out[e] = n
+    return out
+
+
+def fleet_tabs(bp: Blueprint) -> dict[str, list[View]]:
+    """The fleet blueprint's top tabs (the viewport's root is a Tabs container) and the views under each;
+    every view and container sits in exactly one place."""
+    refs = Counter(c for k in bp.containers.values() for c in k.contents)
+    assert {k: n for k, n in refs.items() if n > 1} == {}, "a view or container sits in two places"
+    assert set(bp.views) <= set(refs), "a view in the blueprint is in no container"
+    root = bp.containers[bp.root]
+    assert root.kind == "tabs", root
+
+    def views_under(cid: str) -> list[View]:
+        if cid in bp.views:
+            return [bp.views[cid]]
+        return [v for c in bp.containers[cid].contents for v in views_under(c)]
+
+    out = {}
+    for c in root.contents:
+        name = bp.containers[c].name if c in bp.containers else bp.views[c].name
+        assert name, f"tab {c} has no name"
+        out[name] = views_under(c)
+    return out
