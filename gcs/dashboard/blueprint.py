@@ -74,7 +74,8 @@ def vehicle_layout(vehicle_id: str, flight: FlightDescription | None = None, *, 
     whole_flight = rrb.VisibleTimeRange(
         TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
     )
-    contents = ["$origin", "$origin/room", "$origin/anchors", f"$origin/{vehicle_id}/**"] if own_scene else None
+    contents = (["$origin", "$origin/room", "$origin/anchors", f"$origin/{vehicle_id}/**"] if own_scene
+                else "$origin/**")
     scene = rrb.Spatial3DView(origin="/world", name="3D: room, anchors, plan, flown path", time_ranges=whole_flight,
                               contents=contents)
     positions = ("position/x", "position/y", "position/z")

@@ -25,14 +25,31 @@ def _radii(fleet: FleetDescription) -> str:
     return ", ".join(f"{r:g}" for r in fleet.separation_m)
 
 
-def fleet_layout(fleet: FleetDescription) -> Any:
-    """The Fleet tab: 3D of every vehicle | separation plot over the status log."""
+def fleet_eye(flights: Mapping[str, FlightDescription]) -> Any:
+    """A 3D camera on the fleet's plans (not the whole room): looking at their middle from the -x, -y side,
+    above, far enough to hold them all; None without any plan."""
+    import numpy as np
+    import rerun.blueprint as rrb
+
+    pts = [np.asarray(f.plan_p_W, dtype=float).reshape(-1, 3) for f in flights.values() if len(f.plan_p_W)]
+    if not pts:
+        return None
+    p = np.concatenate(pts)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    centre, size = (lo + hi) / 2.0, max(float(np.max(hi - lo)), 0.5)
+    return rrb.EyeControls3D(position=tuple(centre + size * np.array([-1.1, -1.5, 1.0])), look_target=tuple(centre),
+                             eye_up=(0.0, 0.0, 1.0))
+
+
+def fleet_layout(fleet: FleetDescription, flights: Mapping[str, FlightDescription] | None = None) -> Any:
+    """The Fleet tab: 3D of every vehicle | separation plot over the status log. flights: the camera looks
+    at their plans."""
     import rerun.blueprint as rrb
 
     whole_flight = rrb.VisibleTimeRange(
         TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
     )
-    scene = rrb.Spatial3DView(origin="/world", time_ranges=whole_flight,
+    scene = rrb.Spatial3DView(origin="/world", time_ranges=whole_flight, eye_controls=fleet_eye(flights or {}),
                               name=f"3D: fleet {fleet.fleet!r}, every vehicle (plan, trail, reference point)")
     separation = rrb.TimeSeriesView(
         origin=f"/{SEPARATION_ROOT}",
@@ -50,6 +67,6 @@ def fleet_blueprint(fleet: FleetDescription, flights: Mapping[str, FlightDescrip
     import rerun.blueprint as rrb
 
     flights = flights or {}
-    tabs = [fleet_layout(fleet)]
+    tabs = [fleet_layout(fleet, flights)]
     tabs += [vehicle_layout(v, flights.get(v), name=v, own_scene=True) for v in fleet.vehicle_ids]
     return rrb.Blueprint(rrb.Tabs(*tabs, name=f"fleet {fleet.fleet}"), collapse_panels=True)

@@ -117,7 +117,7 @@ class FleetDashboard:
 
     def status(self, vehicle_id: str, message: str, level: str = "INFO", t_s: float | None = None) -> None:
         """A line of the fleet's status log (e.g. a vehicle's verdict at the end); t_s None: at the vehicle's
-        last tick."""
+        last tick or event."""
         self._worker.submit(("status", vehicle_id, (t_s, message, level)))
 
     def stats(self) -> dict[str, SinkStats]:
@@ -132,8 +132,6 @@ class FleetDashboard:
         for b in self._boards.values():
             b.close()
         self._worker.close(timeout_s=60.0)
-        if len(self._flights) == len(self._boards):  # every flight description in: the plots' y ranges too
-            self._rec.send_blueprint(fleet_blueprint(self.fleet, self._flights), make_active=True, make_default=True)
         self._rec.flush()
         self._rec.disconnect()
         if self._server is not None:
@@ -161,11 +159,12 @@ class FleetDashboard:
     def _handle(self, item: tuple[str, str, Any]) -> None:
         kind, vid, obj = item
         if kind == "tick":
-            self._last_t[vid] = obj.t_s
+            self._last_t[vid] = max(self._last_t.get(vid, obj.t_s), obj.t_s)
             for pair, t_s, scaled in self._join.add(vid, obj.t_s, obj.p_W, obj.phase):
                 self._rows[pair].append((t_s, scaled))
             self._maybe_flush()
         elif kind == "event":
+            self._last_t[vid] = max(self._last_t.get(vid, obj.t_s), obj.t_s)
             if obj.kind in STATUS_KINDS:
                 self._log_status(vid, obj.t_s, f"[{obj.kind}] {obj.message}", _LEVELS.get(obj.kind, "INFO"))
         elif kind == "status":
@@ -173,6 +172,9 @@ class FleetDashboard:
             self._log_status(vid, self._last_t.get(vid, 0.0) if t_s is None else t_s, message, level)
         elif kind == "flight":
             self._flights[vid] = obj
+            if len(self._flights) == len(self._boards):  # every flight in: their plots' y ranges, the camera
+                self._rec.send_blueprint(fleet_blueprint(self.fleet, self._flights), make_active=True,
+                                         make_default=True)
 
     def _log_status(self, vid: str, t_s: float, message: str, level: str) -> None:
         self._flush()  # the status line after the separation it follows

@@ -24,11 +24,12 @@ ELLIPSOID_PATH = f"{SEPARATION_ROOT}/ellipsoid"  # the line 1.0: on the separati
 NOT_FLOWN = frozenset(PRE_FLIGHT_PHASES) | {"motors_off"}  # ticks where the vehicle is not flying
 TIME_KEY_S = 1e-3  # ticks of two vehicles are at the same instant when their flight times agree to the ms
 
-# distinct on white and dark backgrounds; a fleet larger than the palette cycles it
+# distinct from each other and from the scene's own colours (anchors orange, room and limit lines grey,
+# the emulator's truth green); a fleet larger than the palette cycles it
 PALETTE: tuple[tuple[int, int, int], ...] = (
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
-    (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207), (0, 0, 128), (128, 128, 0),
-    (0, 128, 128), (128, 0, 0), (255, 215, 0), (70, 240, 240),
+    (31, 119, 180), (214, 39, 40), (148, 103, 189), (23, 190, 207), (140, 86, 75), (227, 119, 194),
+    (188, 189, 34), (0, 0, 128), (128, 0, 0), (0, 128, 128), (255, 215, 0), (128, 128, 0),
+    (255, 105, 180), (70, 130, 180), (160, 82, 45), (75, 0, 130),
 )
 
 

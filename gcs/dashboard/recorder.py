@@ -220,10 +220,11 @@ class RerunDashboard(QueuedSink):
             rec.log("world/anchors", rr.Points3D(anchors, radii=0.05, colors=[(240, 140, 20)],
                                                  labels=[f"A{i}" for i in range(len(anchors))]), static=True)
         wp = np.asarray(f.waypoints_W, dtype=float).reshape(-1, 3)
-        rec.log(f"{w}/waypoints", rr.Points3D(wp, radii=0.06, colors=[(220, 40, 40)],
-                                              labels=[f"W{i} t={t:g} s" for i, t in enumerate(f.waypoint_times_s)]),
-                static=True)
         c = self._color
+        tag = f"{self.vehicle_id} " if c else ""  # a fleet: whose waypoint, in its colour
+        labels = [f"{tag}W{i} t={t:g} s" for i, t in enumerate(f.waypoint_times_s)]
+        rec.log(f"{w}/waypoints", rr.Points3D(wp, radii=0.06 if c is None else 0.03, colors=[c or (220, 40, 40)],
+                                              labels=labels), static=True)
         rec.log(f"{w}/plan", rr.LineStrips3D([np.asarray(f.plan_p_W, dtype=float).reshape(-1, 3)],
                                              colors=[c or (220, 40, 40)], radii=0.01,
                                              labels=[f"{self.vehicle_id} plan" if c else "plan"]), static=True)
