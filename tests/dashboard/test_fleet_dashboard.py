@@ -181,3 +181,48 @@ def test_gcs_report_on_a_fleet_folder_writes_each_vehicles_report(fleet_run, rer
     for vid in IDS:
         pngs = list((tmp_path / "report" / vid).glob("*.png"))
         assert len(pngs) >= 3, (vid, stdout)
+
+
+CHROMIUM = next((p for p in ("/usr/lib/chromium/chromium", "/usr/bin/chromium") if Path(p).exists()), None)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian chromium is not installed (/usr/bin/chromium)")
+def test_the_fleet_tab_renders_every_vehicle_in_its_colour_and_the_separation(fleet_run, rerun_home, tmp_path):
+    """The fleet folder replayed into the loopback web viewer, screenshot in headless Chromium: the Fleet
+    tab's 3D view (left) shows both vehicles' colours, the separation plot (right, top) its line."""
+    mpimg = pytest.importorskip("matplotlib.image")
+    from cdp_pipe import Chromium
+
+    from gcs.dashboard.fleet_replay import replay_fleet
+    from gcs.dashboard.fleet_series import vehicle_color
+    from gcs.dashboard.target import ConnectGrpc, LoopbackServer
+
+    server = LoopbackServer(_free_port(), _free_port())
+    browser = None
+    counts: dict[str, int] = {}
+    try:
+        assert server.wait_ready()
+        replay_fleet(fleet_run["out"], ConnectGrpc(server.grpc_url))
+        browser = Chromium(CHROMIUM, tmp_path / "chromium", width=1800, height=1000, log=tmp_path / "chromium.log")
+        page = browser.open(server.web_url)
+        shot = tmp_path / "fleet.png"
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:  # the wasm viewer needs ~20 s of real time to load and draw
+            time.sleep(2.0)
+            browser.screenshot(page, shot)
+            img = (mpimg.imread(shot) * 255).astype(np.uint8)[:, :, :3].astype(int)
+            h, w = img.shape[:2]  # below the tab bar; the 3D view above the time panel, the plot above the log
+            left, plot = img[int(0.08 * h): int(0.9 * h), : w // 2], img[int(0.08 * h): int(0.6 * h), w // 2:]
+
+            def near(part: np.ndarray, rgb: tuple[int, int, int]) -> int:
+                return int(np.sum(np.all(np.abs(part - np.array(rgb)) <= 18, axis=2)))
+
+            counts = {"a1_3d": near(left, vehicle_color(0)), "b2_3d": near(left, vehicle_color(1)),
+                      "separation_line": near(plot, vehicle_color(0))}
+            if min(counts.values()) > 500:  # the room-wide camera of an earlier version gave a1 42 pixels
+                break
+    finally:
+        if browser is not None:
+            browser.close()
+        server.stop()
+    assert min(counts.values()) > 500, counts
