@@ -287,8 +287,9 @@ class RerunDashboard(QueuedSink):
         if n == 0:
             return
         ok = np.all(np.isfinite(truth_p_W), axis=1)
-        rec.log(f"{self._w}/truth", rr.LineStrips3D([truth_p_W[ok]], colors=[GREEN], radii=0.006,
-                                                    labels=["truth (emulator)"]), static=True)
+        label = f"{self.vehicle_id} truth" if self._color else "truth (emulator)"
+        rec.log(f"{self._w}/truth", rr.LineStrips3D([truth_p_W[ok]], colors=[GREEN], radii=0.006, labels=[label]),
+                static=True)
         idx = [rr.TimeColumn(TIMELINE, duration=np.fromiter((s.t_s for s in ticks), float, n)),
                rr.TimeColumn(TICK_TIMELINE, sequence=np.fromiter((s.tick for s in ticks), np.int64, n))]
         values = truth_values(ticks, truth_p_W)
