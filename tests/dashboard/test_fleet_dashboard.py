@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from blueprint_read import fleet_tabs, read_blueprint, temporal_rows, view_rows, views_without_data
+from blueprint_read import check_layout, fleet_tabs, read_blueprint, temporal_rows, view_rows, views_without_data
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = ROOT / "tests" / "fleet" / "data" / "fleet-2-short.yaml"
@@ -226,3 +226,60 @@ def test_the_fleet_tab_renders_every_vehicle_in_its_colour_and_the_separation(fl
             browser.close()
         server.stop()
     assert min(counts.values()) > 500, counts
+
+
+def test_gcs_dashboard_routing_fleet_vehicles_share_one_recording_others_stay_alone(flight, rerun_home, tmp_path):
+    """The live router (gcs/dashboard/fleet_live.py) with `gcs dashboard --rrd`'s targets, in process: a vehicle
+    seen before any fleet stays alone; a vehicle whose first tick overtakes its fleet's description asks for
+    it and joins the fleet's recording; the separation of two vehicles 0.5 m apart in x is 0.5 / 0.12."""
+    import dataclasses
+
+    from gcs.dashboard.commands import _rrd_for
+    from gcs.dashboard.fleet_live import BoardRouter
+    from gcs.dashboard.fleet_series import NOT_FLOWN
+    from protocols.bus import FleetDescription, FleetPair
+
+    fleet = FleetDescription("two & one", ("cf1", "cf2", "solo"), (0.12, 0.12, 0.3),
+                             (FleetPair("cf1", "cf2", 3.9, 0.47),))
+    asked = []
+
+    def ask() -> list:
+        asked.append(len(asked))
+        return [] if len(asked) == 1 else [fleet]  # the first ask (for solo) finds nothing yet
+
+    lines: list[str] = []
+    router = BoardRouter(_rrd_for(tmp_path / "bus.rrd"), ask_fleets=ask, progress=lines.append)
+    ticks = flight.ticks[:600]
+
+    def moved(s, dx):
+        return dataclasses.replace(s, p_W=(s.p_W[0] + dx, s.p_W[1], s.p_W[2]))
+
+    router.board("solo").set_flight(dataclasses.replace(flight.flight, vehicle_id="solo"))
+    for s in ticks:
+        router.board("solo").publish_tick(s)
+    for vid in ("cf1", "cf2"):  # cf1's first message: the router asks, and finds the fleet
+        router.board(vid).set_flight(dataclasses.replace(flight.flight, vehicle_id=vid))
+    for s in ticks:
+        router.board("cf1").publish_tick(moved(s, 0.0))
+        router.board("cf2").publish_tick(moved(s, 0.5))
+    router.close()
+    assert asked == [0, 1]  # once for solo (nothing), once for cf1 (the fleet); cf2 was known by then
+    assert "dashboard: fleet 'two & one': cf1, cf2, solo in one recording (solo already shown alone)" in lines
+    solo, fleet_rrd = tmp_path / "bus.rrd", tmp_path / "bus-fleet-two___one.rrd"
+    assert sorted(p.name for p in tmp_path.glob("*.rrd")) == sorted([solo.name, fleet_rrd.name])
+    solo_rows, fleet_rows = temporal_rows(solo), temporal_rows(fleet_rrd)
+    assert all("/cf" not in e for e in solo_rows)
+    solo_bp = read_blueprint(solo)  # the single-vehicle blueprint, unchanged: its plot tabs, no Fleet tab
+    assert "Overview" in check_layout(solo_bp)
+    assert solo_bp.containers[solo_bp.root].kind == "horizontal"
+    assert not any("/solo" in e for e in fleet_rows)
+    assert fleet_rows["/plots/cf1/error"] == fleet_rows["/plots/cf2/error"] == len(ticks)
+    from rerun.chunk import RrdReader
+
+    batches = [c.to_record_batch() for c in RrdReader(str(fleet_rrd)).stream().collect().stream()
+               if str(c.entity_path) == "/fleet/separation/cf1-cf2" and not c.is_static]
+    scol = next(n for n in batches[0].schema.names if "Scalars:scalars" in n)
+    v = np.concatenate([np.asarray(b.column(scol).to_pylist(), dtype=float) for b in batches])
+    assert len(v) == sum(s.phase not in NOT_FLOWN for s in ticks)
+    assert np.allclose(v[:, 0], 0.5 / 0.12, rtol=1e-12)
+    assert np.allclose(v[:, 1], 3.9)
