@@ -156,7 +156,12 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
             bus.close()
         raise
     ids = [v.id for v in fleet.vehicles]
-    dash = _open_dashboards(request, fleet, res, folder, bus, progress)  # one recording for every vehicle
+    try:
+        dash = _open_dashboards(request, fleet, res, folder, bus, progress)  # one recording for every vehicle
+    except BaseException:
+        if bus is not None:
+            bus.close()
+        raise
     clock = FleetClock(ids)
     start = SharedStart(clock)
     policy = fleet.settings.on_vehicle_fault
