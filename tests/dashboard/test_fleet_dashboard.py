@@ -283,3 +283,19 @@ def test_gcs_dashboard_routing_fleet_vehicles_share_one_recording_others_stay_al
     assert len(v) == sum(s.phase not in NOT_FLOWN for s in ticks)
     assert np.allclose(v[:, 0], 0.5 / 0.12, rtol=1e-12)
     assert np.allclose(v[:, 1], 3.9)
+
+
+def test_gcs_fly_fleet_dashboard_serve_serves_one_recording_on_the_ports_given(rerun_home, tmp_path):
+    web, grpc = _free_port(), _free_port()
+    out = tmp_path / "f"
+    r = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(out), "--telemetry", "off",
+                        "--perfect-sensing", "--dashboard", "serve", "--web-port", str(web), "--grpc-port", str(grpc)],
+                       check=False, cwd=ROOT, capture_output=True, text=True, timeout=180,
+                       env={**os.environ, "HOME": str(rerun_home)})
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr
+    url = f"http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy"
+    assert r.stdout.splitlines().count(f"web viewer: {url}") == 1  # one viewer for the fleet, not one per vehicle
+    stats = json.loads((out / "fleet.json").read_text())["telemetry"]["dashboards"]
+    assert sorted(stats) == ["ServeWeb/a1", "ServeWeb/b2", "ServeWeb/fleet"]
+    assert all(st["dropped"] == 0 and st["errors"] == 0 and st["handled"] > 1000 for st in stats.values())
+    assert not list(out.rglob("*.rrd"))  # --rrd not given: nothing saved
