@@ -22,6 +22,7 @@ import numpy as np
 from gcs.dashboard.fleet_blueprint import fleet_blueprint
 from gcs.dashboard.fleet_series import (
     ELLIPSOID_PATH,
+    SEPARATION_EVENTS,
     SeparationJoin,
     certified_bounds,
     fleet_events_path,
@@ -93,6 +94,7 @@ class FleetDashboard:
         self._rows: dict[tuple[str, str], list[tuple[float, float]]] = {p: [] for p in self._pairs}
         self._flights: dict[str, FlightDescription] = {}
         self._last_t: dict[str, float] = {}
+        self._closest: dict[tuple[str, str], tuple[float, float]] = {}  # pair -> (scaled, flight time)
         self._flush_period, self._last_flush = flush_period_s, time.monotonic()
         self._boards: dict[str, RerunDashboard] = {}
         self._sinks: dict[str, FleetVehicleSink] = {}
@@ -104,7 +106,7 @@ class FleetDashboard:
             self._boards[vid] = board
             self._sinks[vid] = FleetVehicleSink(self, board)
         self._worker = BackgroundWorker("rerun-fleet", self._handle, maxsize=queue_size, blocking=blocking,
-                                        on_idle=self._maybe_flush, on_close=self._flush,
+                                        on_idle=self._maybe_flush, on_close=self._finish,
                                         idle_period_s=min(0.1, flush_period_s))
 
     def vehicle(self, vehicle_id: str) -> FleetVehicleSink:
@@ -162,6 +164,8 @@ class FleetDashboard:
             self._last_t[vid] = max(self._last_t.get(vid, obj.t_s), obj.t_s)
             for pair, t_s, scaled in self._join.add(vid, obj.t_s, obj.p_W, obj.phase):
                 self._rows[pair].append((t_s, scaled))
+                if pair not in self._closest or scaled < self._closest[pair][0]:
+                    self._closest[pair] = (scaled, t_s)
             self._maybe_flush()
         elif kind == "event":
             self._last_t[vid] = max(self._last_t.get(vid, obj.t_s), obj.t_s)
@@ -180,6 +184,17 @@ class FleetDashboard:
         self._flush()  # the status line after the separation it follows
         self._rec.set_time(TIMELINE, duration=float(t_s))
         self._rec.log(fleet_events_path(vid), self._rr.TextLog(f"{vid}: {message}", level=level))
+
+    def _finish(self) -> None:
+        """The last series, then per pair its closest approach as plotted (a status line at its time)."""
+        self._flush()
+        for (a, b), (scaled, t_s) in sorted(self._closest.items(), key=lambda kv: kv[1][0]):
+            bound = self._certified[(a, b)]
+            cert = "not known" if bound is None else f">= {bound:.3f}"
+            self._rec.set_time(TIMELINE, duration=float(t_s))
+            self._rec.log(f"{SEPARATION_EVENTS}/{pair_name(a, b)}", self._rr.TextLog(
+                f"{pair_name(a, b)}: closest {scaled:.3f} (scaled, >= 1 separated) at t = {t_s:.2f} s; "
+                f"plan certified {cert}", level="INFO" if scaled >= 1.0 else "WARN"))
 
     def _maybe_flush(self) -> None:
         if time.monotonic() - self._last_flush >= self._flush_period:

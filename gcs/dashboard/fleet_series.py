@@ -21,6 +21,7 @@ from protocols.bus import FleetDescription
 FLEET_ROOT = "fleet"
 SEPARATION_ROOT = f"{FLEET_ROOT}/separation"
 ELLIPSOID_PATH = f"{SEPARATION_ROOT}/ellipsoid"  # the line 1.0: on the separation ellipsoid
+SEPARATION_EVENTS = f"{FLEET_ROOT}/events/separation"  # + /<a>-<b>: the status log's closest approach per pair
 NOT_FLOWN = frozenset(PRE_FLIGHT_PHASES) | {"motors_off"}  # ticks where the vehicle is not flying
 TIME_KEY_S = 1e-3  # ticks of two vehicles are at the same instant when their flight times agree to the ms
 
