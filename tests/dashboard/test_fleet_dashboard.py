@@ -172,6 +172,14 @@ def test_separation_series_equals_the_one_from_the_vehicles_records(fleet_run, r
     # the plot's minimum is fleet.json's measured closest approach (the runtime's own figure)
     assert min(v[:, 0]) == pytest.approx(pair["measured_estimate"]["scaled"], rel=1e-9)
     assert min(v[:, 0]) >= 1.0  # this fleet stays separated
+    from rerun.chunk import RrdReader
+
+    lines = [t for c in RrdReader(str(path)).stream().collect().stream()
+             if str(c.entity_path) == "/fleet/events/separation/a1-b2"
+             for t in c.to_record_batch().column("TextLog:text").to_pylist()]
+    k = int(np.argmin(v[:, 0]))  # the status log's closest-approach line: the plotted minimum and its time
+    assert lines == [[f"a1-b2: closest {v[k, 0]:.3f} (scaled, >= 1 separated) at t = {t[k]:.2f} s; "
+                      f"plan certified >= {pair['certified_min_scaled']:.3f}"]]
 
 
 def test_gcs_report_on_a_fleet_folder_writes_each_vehicles_report(fleet_run, rerun_home, tmp_path):
