@@ -50,11 +50,12 @@ def default_blueprint(vehicle_id: str, flight: FlightDescription | None = None) 
 
 
 def vehicle_layout(vehicle_id: str, flight: FlightDescription | None = None, *, name: str | None = None,
-                   own_scene: bool = False) -> Any:
+                   own_scene: bool = False, eye: Any = None) -> Any:
     """One vehicle's whole layout (3D + events on the left, the plot tabs on the right) as one container.
 
     name: the container's name (a fleet's tab per vehicle); own_scene: its 3D view shows the room, the
-    anchors and this vehicle only (a fleet's recording holds every vehicle under /world).
+    anchors and this vehicle only (a fleet's recording holds every vehicle under /world); eye: its 3D camera
+    (rrb.EyeControls3D; None: the viewer's, the whole room).
     """
     import rerun.blueprint as rrb
 
@@ -77,7 +78,7 @@ def vehicle_layout(vehicle_id: str, flight: FlightDescription | None = None, *, 
     contents = (["$origin", "$origin/room", "$origin/anchors", f"$origin/{vehicle_id}/**"] if own_scene
                 else "$origin/**")
     scene = rrb.Spatial3DView(origin="/world", name="3D: room, anchors, plan, flown path", time_ranges=whole_flight,
-                              contents=contents)
+                              contents=contents, eye_controls=eye)
     positions = ("position/x", "position/y", "position/z")
     overview = rrb.Vertical(
         rrb.Horizontal(*(view(q) for q in positions)), view("attitude"), view("thrust"), view("error"),

@@ -68,5 +68,6 @@ def fleet_blueprint(fleet: FleetDescription, flights: Mapping[str, FlightDescrip
 
     flights = flights or {}
     tabs = [fleet_layout(fleet, flights)]
-    tabs += [vehicle_layout(v, flights.get(v), name=v, own_scene=True) for v in fleet.vehicle_ids]
+    tabs += [vehicle_layout(v, flights.get(v), name=v, own_scene=True,
+                            eye=fleet_eye({v: flights[v]}) if v in flights else None) for v in fleet.vehicle_ids]
     return rrb.Blueprint(rrb.Tabs(*tabs, name=f"fleet {fleet.fleet}"), collapse_panels=True)
