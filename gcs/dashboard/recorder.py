@@ -55,7 +55,10 @@ def connect_stream(rec: Any, target: DashboardTarget, blueprint: Any = None) -> 
         server = LoopbackServer(target.grpc_port, target.web_port)
         if not server.wait_ready():
             server.stop()
-            raise RuntimeError(f"the rerun web viewer did not start on 127.0.0.1:{target.web_port}")
+            from gcs.errors import GcsError
+
+            raise GcsError(f"the rerun web viewer did not start on 127.0.0.1:{target.web_port}; choose other "
+                           "ports (--web-port, --grpc-port)")
         rec.connect_grpc(server.grpc_url, default_blueprint=blueprint)
     elif isinstance(target, ConnectGrpc):
         rec.connect_grpc(target.url, default_blueprint=blueprint)

@@ -63,11 +63,36 @@ def wait_port(port: int, timeout_s: float = 15.0) -> bool:
     return False
 
 
+def port_in_use(port: int) -> bool:
+    """True if 127.0.0.1:port cannot be bound now (another viewer or program holds it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return True
+    return False
+
+
+def check_ports_free(grpc_port: int, web_port: int) -> None:
+    """GcsError naming the port if either is taken: a server already there would answer wait_ready(), and
+    the recording would go to somebody else's viewer."""
+    from gcs.errors import GcsError
+
+    for port, flag in ((web_port, "--web-port"), (grpc_port, "--grpc-port")):
+        if not 0 < port < 65536:
+            raise GcsError(f"{flag} {port} is not a TCP port; choose one in 1..65535")
+        if port_in_use(port):
+            raise GcsError(f"{flag} {port}: 127.0.0.1:{port} is in use (another viewer?); stop it or choose "
+                           f"another {flag}")
+
+
 class LoopbackServer:
-    """`rerun --serve-web --bind 127.0.0.1` as a child in its own process group; stop() kills the group."""
+    """`rerun --serve-web --bind 127.0.0.1` as a child in its own process group; stop() kills the group.
+    Both ports must be free (GcsError otherwise): a server already listening would pass wait_ready()."""
 
     def __init__(self, grpc_port: int, web_port: int, *, rrd: Path | None = None,
                  memory_limit: str = "25%", env: dict[str, str] | None = None) -> None:
+        check_ports_free(grpc_port, web_port)
         args = [rerun_binary(), "--serve-web", "--bind", "127.0.0.1", "--port", str(grpc_port),
                 "--web-viewer-port", str(web_port), "--server-memory-limit", memory_limit]
         if rrd is not None:
