@@ -173,6 +173,10 @@ def fly_part(request: Any, args: argparse.Namespace, progress: Callable[[str], N
     if not is_fleet_file(args.mission):
         raise UsageError(f"{args.mission}: --vehicles / --coordinate are for fleet files (docs/mission-file.md, "
                          "'Fleet missions'); drop them for a single mission")
+    for given, flag in ((request.dashboard, "--dashboard"), (request.rrd, "--rrd")):
+        if given:  # one recording of every part's vehicles is the router's: gcs dashboard --connect ENDPOINT
+            raise UsageError(f"{flag}: a part of a fleet has no dashboard of its own; run `gcs dashboard --connect "
+                             f"{args.coordinate} [--rrd FILE]` to see every part's vehicles in one recording")
     if not args.coordinate_timeout > 0:
         raise UsageError(f"--coordinate-timeout {args.coordinate_timeout:g}: must be > 0 s")
     fleet = load_fleet(args.mission)
