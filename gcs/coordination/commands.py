@@ -81,6 +81,8 @@ def router_main(listen: list[str], progress: Callable[[str], None] = print,
 def abort_main(endpoint: str, fleet: str, reason: str, wait_s: float = 1.0,
                progress: Callable[[str], None] = print) -> int:
     """`gcs abort`: ask every part of the fleet to land; exit 0 if a part was seen, 1 if none was."""
+    import zenoh
+
     from gcs.coordination import wire
     from gcs.coordination.part import CoordinationError, open_client
 
@@ -96,7 +98,7 @@ def abort_main(endpoint: str, fleet: str, reason: str, wait_s: float = 1.0,
     try:
         time.sleep(0.2)  # the routes to the parts' subscribers settle
         a = wire.Abort(origin="user", vehicle=None, kind="user", message=reason[:500], t_s=None)
-        session.put(wire.key(fleet, "abort"), wire.encode_abort(a))
+        session.put(wire.key(fleet, "abort"), wire.encode_abort(a), congestion_control=zenoh.CongestionControl.BLOCK)
         parts = sorted(wire.part_of_key(str(r.ok.key_expr)) for r in
                        session.liveliness().get(wire.key(fleet, "alive", "*"), timeout=wait_s) if r.ok is not None)
         time.sleep(0.2)  # the abort reaches the router before the session closes

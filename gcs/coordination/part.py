@@ -119,7 +119,7 @@ class FleetPart:
                 s.liveliness().declare_subscriber(wire.key(f, "alive", "*"), self._on_live, history=True),
                 s.liveliness().declare_token(wire.key(f, "alive", self.part_id)),
             ]
-            block = zenoh.CongestionControl.BLOCK
+            block = self._block = zenoh.CongestionControl.BLOCK
             self._pub_hello = s.declare_publisher(wire.key(f, "hello", self.part_id), congestion_control=block)
             self._pub_clock = s.declare_publisher(wire.key(f, "clock", self.part_id), congestion_control=block,
                                                   express=True)  # no batching: one step waits on it
@@ -187,7 +187,8 @@ class FleetPart:
         """A vehicle of this part faulted: every other part applies the fleet's policy."""
         a = wire.Abort(origin=self.part_id, vehicle=vehicle, kind=kind, message=message[:500], t_s=t_s)
         try:
-            self._session.put(wire.key(self.fleet, "abort"), wire.encode_abort(a))
+            self._session.put(wire.key(self.fleet, "abort"), wire.encode_abort(a),
+                              congestion_control=self._block)
         except Exception as exc:  # the router is gone: the other parts see this part's token vanish instead
             self.publish_errors.append(f"{type(exc).__name__}: {str(exc)[:200]}")
 
@@ -374,7 +375,8 @@ class FleetPart:
             return
         self._local_tracks = local_tracks(watches)
         try:
-            self._session.put(wire.key(self.fleet, "tracks", self.part_id), encode_tracks(self.part_id, watches))
+            self._session.put(wire.key(self.fleet, "tracks", self.part_id), encode_tracks(self.part_id, watches),
+                              congestion_control=self._block)
         except Exception as exc:
             self.publish_errors.append(f"tracks: {type(exc).__name__}: {str(exc)[:200]}")
             return
