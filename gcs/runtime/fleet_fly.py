@@ -20,6 +20,7 @@ time stamps.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import threading
@@ -120,8 +121,10 @@ def measured_separation(ids: list[str], watches: dict[str, VehicleWatch], folder
     return out
 
 
-def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> int:
-    """Plan a fleet together and fly every vehicle in lockstep; returns the exit code (0: all completed)."""
+def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuning: Any = None) -> int:
+    """Plan a fleet together and fly every vehicle in lockstep (or, with request.realtime, in real time on one
+    wall clock: gcs/runtime/fleet_realtime.py); returns the exit code (0: all completed). tuning: real time
+    only, a RealtimeTuning (None: its defaults)."""
     from gcs.link.fleet_budget import fleet_link_problems
     from gcs.mission.fleet import load_fleet
     from gcs.planning.fleet import plan_fleet
@@ -132,8 +135,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
         if given:
             raise LinkError(f"{flag} {given!r}: a fleet mission gives each vehicle its own link (vehicles[i].link) "
                             f"and has no single dashboard yet; drop {flag}")
-    if request.realtime or request.lockstep is False:
-        raise LinkError("a fleet flies in lockstep only for now (one clock for every emulator); drop --realtime")
+    if request.lockstep is False and not request.realtime:
+        raise LinkError("a fleet flies in lockstep or with --realtime (one clock for every emulator)")
     fleet = load_fleet(request.mission_path)
     problems = fleet_link_problems(fleet)
     if problems:  # before planning and before anything flies
@@ -156,8 +159,13 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
             bus.close()
         raise
     ids = [v.id for v in fleet.vehicles]
-    clock = FleetClock(ids)
-    start = SharedStart(clock)
+    rt = None
+    if request.realtime:  # one wall clock and tick grid for the fleet, a shared start at one fleet tick
+        from gcs.runtime.fleet_realtime import RealtimeFleet
+
+        rt = RealtimeFleet(ids, fleet.vehicles[0].mission.rate_hz, tuning)
+    clock: Any = FleetClock(ids) if rt is None else rt.clock
+    start: Any = SharedStart(clock) if rt is None else rt.start
     policy = fleet.settings.on_vehicle_fault
     land_all = threading.Event()
     faults: list[dict[str, Any]] = []
@@ -184,45 +192,68 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print) -> i
         v = fleet.vehicles[i]
         req = dataclasses.replace(request, mission_path=Path(request.mission_path), out_dir=folders[v.id],
                                   vehicle_id=v.id, seed=request.seed + i)
-        slot = VehicleSlot(mission=v.mission, result=res.results[i], clock=clock.view(v.id),
+        slot = VehicleSlot(mission=v.mission, result=res.results[i],
+                           clock=clock.view(v.id) if rt is None else rt.views[v.id],
                            interrupted=lambda: land_all.is_set() or stop(),
                            sinks=(watches[v.id],), system_id=v.system_id, start_gate=start.gate(v.id), bus=bus,
                            hold_s=(lambda: v.mission.hover_s if land_all.is_set() and not stop() else 0.0)
                            if policy == "hold" else None,  # Ctrl-C still lands at once
-                           on_summary=lambda s: summaries.__setitem__(v.id, s))
+                           on_summary=lambda s: summaries.__setitem__(v.id, s),
+                           tick_grid=None if rt is None else clock.grid(v.id))
         try:
             fly(req, progress=lambda line: say(f"{v.id}: {line}"), slot=slot)
         except GcsError as exc:
             errors[v.id] = str(exc)
-            on_fault(v.id, FlightEvent(clock.now_of(v.id), "error", str(exc)))
+            on_fault(v.id, FlightEvent(_vehicle_now(clock, v.id), "error", str(exc)))
         except Exception as exc:  # one vehicle's bug: recorded, and the others are not left without a clock
             errors[v.id] = f"{type(exc).__name__}: {exc}"
-            on_fault(v.id, FlightEvent(clock.now_of(v.id), "error", errors[v.id]))
+            on_fault(v.id, FlightEvent(_vehicle_now(clock, v.id), "error", errors[v.id]))
         finally:
             clock.leave(v.id)
 
     where = f", telemetry on {bus.listen[0]}" if bus is not None and bus.listen else ""
-    progress(f"flying fleet {fleet.name!r}: {len(ids)} vehicles in lockstep, on a vehicle's fault: {policy}, "
+    how = "in lockstep" if rt is None else f"in real time at {fleet.vehicles[0].mission.rate_hz:g} Hz on one clock"
+    progress(f"flying fleet {fleet.name!r}: {len(ids)} vehicles {how}, on a vehicle's fault: {policy}, "
              f"record in {folder}{where}")
+
+    def record() -> dict[str, Any]:
+        doc = fleet_summary(fleet, res, ids, summaries, errors, faults, watches, folders, policy,
+                            time.monotonic() - wall0, clock.waits if rt is None else 0)
+        doc["shared_start_vehicle_time_s"] = start.start_s if rt is None else None
+        if rt is not None:
+            rt.add_to(doc, summaries)
+        doc["plan"] = fleet_to_dict(res, {v: f"{v}/plan.json" for v in ids})
+        tmp = folder / "fleet.json.tmp"
+        tmp.write_text(json.dumps(doc, indent=1, default=str) + "\n")
+        tmp.replace(folder / "fleet.json")
+        make_files_private(folder)
+        return doc
+
+    written = False
     try:
-        _fly_all(ids, run)
+        with contextlib.ExitStack() as stack:
+            if rt is not None:
+                stack.enter_context(rt.tuned())
+            _fly_all(ids, run)
+        fleet_doc = record()
+        written = True
     finally:
         if bus is not None:
             bus.close()
-    fleet_doc = fleet_summary(fleet, res, ids, summaries, errors, faults, watches, folders, policy,
-                              time.monotonic() - wall0, clock.waits)
-    fleet_doc["shared_start_vehicle_time_s"] = start.start_s
-    fleet_doc["plan"] = fleet_to_dict(res, {v: f"{v}/plan.json" for v in ids})
-    tmp = folder / "fleet.json.tmp"
-    tmp.write_text(json.dumps(fleet_doc, indent=1, default=str) + "\n")
-    tmp.replace(folder / "fleet.json")
-    make_files_private(folder)
+        if not written:  # a second Ctrl-C (or a bug) still leaves fleet.json, with what each vehicle recorded
+            record()
     closest = min(fleet_doc["pairs"], key=lambda p: p["certified_min_scaled"], default=None)
     note = (f"; closest pair {closest['a']}-{closest['b']}: certified {closest['certified_min_scaled']:.3f}, "
             f"measured {_fmt(closest['measured_estimate']['scaled'])} (scaled, >= 1 separated)") if closest else ""
     progress(f"fleet {fleet_doc['verdict']}: {sum(x['completed'] for x in fleet_doc['vehicles'])}/{len(ids)} "
              f"completed{note}")
     return int(fleet_doc["exit_code"])
+
+
+def _vehicle_now(clock: Any, vid: str) -> float:
+    """A vehicle's time for its fault event: its lockstep (vehicle) time, or in real time the fleet clock's
+    seconds since it began."""
+    return clock.now_of(vid) if isinstance(clock, FleetClock) else clock.now() - clock.t0_s
 
 
 def _fly_all(ids: list[str], run: Callable[[int, Callable[[], bool]], None]) -> None:
@@ -304,6 +335,7 @@ def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dic
             "iae": s.get("iae") if s else None, "iae_truth": s.get("iae_truth") if s else None,
             "estimate_wait_ticks": s.get("estimate_wait_ticks") if s else None,
             "asked_to_land_by_policy": bool(faults) and policy != "continue" and faults[0]["vehicle"] != v,
+            "jitter_ms": None, "overruns": None,  # real time only (gcs/runtime/fleet_realtime.py): not measured
         })
     measured = measured_separation(ids, watches, folders, fleet.settings.separation_m)
     planned = measured_separation(ids, watches, folders, fleet.settings.separation_m, planned_only=True)

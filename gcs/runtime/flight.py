@@ -103,6 +103,7 @@ class FlightRunner:
         scale_config: ts.ThrustScaleConfig | None = None,
         start_gate: Callable[[float], bool] | None = None,
         hold_s: Callable[[], float] | None = None,
+        tick_grid: Callable[[float], float] | None = None,
     ) -> None:
         self.link = link
         self.profile = profile
@@ -136,6 +137,7 @@ class FlightRunner:
         self.scale_config = scale_config  # None: trust the thrust curve (flight.thrust_scale: model)
         self.start_gate = start_gate  # a fleet's shared start: after the estimate wait, True once all may go
         self.hold_s = hold_s  # a fleet's hold policy: seconds to hover in place when stopped, before landing
+        self.tick_grid = tick_grid  # a real-time fleet: the first deadline on this vehicle's grid at or after t
         self.scale: ts.ThrustScaleState | None = None
         self.scale_valid_at_s: float | None = None  # flight time the estimate first became valid
         self.scale_range: list[float] = []  # [min, max] of the estimate used while airborne
@@ -390,7 +392,8 @@ class FlightRunner:
         self._window0 = (self.link.stats.frames_in, self.link.stats.frames_lost, self.clock.now())
         if not opt.lockstep:
             self._prime()
-            self._deadlines = Deadlines(self.clock.now() + self.period_s, opt.rate_hz)
+            first = self.clock.now() + self.period_s
+            self._deadlines = Deadlines(self.tick_grid(first) if self.tick_grid else first, opt.rate_hz)
         start_ref = prof.sample(prof.t_start_s)
         problem = self._await_estimate(t0)
         if problem:

@@ -220,6 +220,7 @@ class VehicleSlot:
     bus: Any = None  # the fleet's one Zenoh session (gcs/telemetry/shared_bus.py); None: telemetry off
     hold_s: Callable[[], float] | None = None  # stopped by the fleet: hover this long before landing
     on_summary: Callable[[dict[str, Any]], None] = lambda _s: None
+    tick_grid: Callable[[float], float] | None = None  # real time: the fleet's tick grid (fleet_realtime.py)
 
 
 def fly(request: FlyRequest, progress: Callable[[str], None] = print, slot: VehicleSlot | None = None) -> int:
@@ -348,7 +349,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
                                   sinks=[*sinks.sinks, link_log, *(slot.sinks if slot else ())],
                                   progress=progress, interrupted=stop, checkpoint=checkpoint,
                                   scale_config=scale_config, start_gate=slot.start_gate if slot else None,
-                                  hold_s=slot.hold_s if slot else None)
+                                  hold_s=slot.hold_s if slot else None,
+                                  tick_grid=slot.tick_grid if slot else None)
             outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")

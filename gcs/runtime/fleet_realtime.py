@@ -1,0 +1,242 @@
+"""A real-time fleet: one monotonic source, one tick grid, a shared start at one wall instant.
+
+`gcs fly FLEET.yaml --realtime` runs one FlightRunner thread per vehicle (gcs/runtime/fleet_fly.py), each
+against its own real-time emulator. What couples their loops in time:
+
+- ``RealtimeFleetClock``: the fleet's one monotonic clock (injected) and its one tick grid: fleet tick K is
+  at ``t0 + K * period``; vehicle i ticks at ``t0 + K * period + phase_i``. With ``stagger`` (the default)
+  ``phase_i = i * period / N``: the N vehicles' ticks do not all fall on the same instant and queue behind
+  each other for the one interpreter lock; each vehicle still ticks at exactly the mission's rate on its own
+  grid. Without stagger every phase is 0.
+- ``RealtimeSharedStart``: every vehicle's timeline (unlock, then plan t = 0) begins at fleet tick K, the
+  first fleet tick after the last vehicle still flying reported its estimate converged; vehicle i begins
+  at its own tick K (``t0 + K * period + phase_i``). The same ``gate(vid)`` interface as the lockstep
+  SharedStart (gcs/runtime/fleet_clock.py) and FlightRunner's ``start_gate``.
+- ``RealtimeTuning`` and ``tuned``: the interpreter settings the fleet flies with (docs/fleet.md, "Real
+  time", says which were chosen by measurement and why), restored afterwards.
+
+Jitter, as the single flight records it (gcs/runtime/flight.py, ``jitter_s`` of each tick): the lateness of
+the tick's setpoint against its deadline, ``now - deadline`` on this monotonic clock right after the
+setpoint was handed to the socket (so wake-up lateness, the wait for the interpreter lock, the telemetry
+checks and the tracker's compute time are all in it). Overruns: ticks skipped because the loop was
+later than one whole period (gcs/runtime/clock.py, ``Deadlines``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import math
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class RealtimeTuning:
+    """How a real-time fleet's threads share one interpreter (the defaults: docs/fleet.md, "Real time")."""
+
+    spin_s: float = 0.0  # busy-wait this close to a deadline (holds the interpreter lock); 0: sleep only
+    stagger: bool = True  # vehicle i ticks period * i / N after fleet tick K
+    gc_freeze: bool = True  # move everything built before take-off out of the cyclic collector's sight
+    gc_threshold0: int | None = 50_000  # the young generation's threshold in flight (None: leave as is)
+    switch_interval_s: float | None = None  # sys.setswitchinterval in flight (None: leave as is, 5 ms)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"spin_s": self.spin_s, "stagger": self.stagger, "gc_freeze": self.gc_freeze,
+                "gc_threshold0": self.gc_threshold0, "switch_interval_s": self.switch_interval_s}
+
+
+@contextlib.contextmanager
+def tuned(tuning: RealtimeTuning) -> Iterator[None]:
+    """The interpreter settings of ``tuning`` for the flight, the previous ones restored afterwards."""
+    old_switch = sys.getswitchinterval()
+    old_thresholds = gc.get_threshold()
+    try:
+        if tuning.switch_interval_s is not None:
+            sys.setswitchinterval(tuning.switch_interval_s)
+        if tuning.gc_freeze:
+            gc.collect()
+            gc.freeze()
+        if tuning.gc_threshold0 is not None:
+            gc.set_threshold(tuning.gc_threshold0, *old_thresholds[1:])
+        yield
+    finally:
+        sys.setswitchinterval(old_switch)
+        gc.set_threshold(*old_thresholds)
+        if tuning.gc_freeze:
+            gc.unfreeze()
+
+
+class RealtimeFleetClock:
+    """The fleet's wall clock: one monotonic source, fleet tick K at t0 + K * period, vehicle phases."""
+
+    def __init__(self, ids: Iterable[str], rate_hz: float, monotonic: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep, spin_s: float = 0.0, stagger: bool = True) -> None:
+        order = list(ids)
+        if not order:
+            raise ValueError("a fleet clock needs at least one vehicle")
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+        self._monotonic = monotonic
+        self._sleep = sleep
+        self.spin_s = spin_s
+        self.period_s = 1.0 / rate_hz
+        self.t0_s = monotonic()
+        n = len(order)
+        self.phase_s = {v: (i * self.period_s / n if stagger else 0.0) for i, v in enumerate(order)}
+        self._active = set(order)
+        self.lock = threading.Lock()
+
+    def now(self) -> float:
+        return self._monotonic()
+
+    def view(self, vid: str) -> RealtimeVehicleClock:
+        if vid not in self.phase_s:
+            raise KeyError(f"vehicle {vid!r} is not in this fleet clock")
+        return RealtimeVehicleClock(self, vid)
+
+    def leave(self, vid: str) -> None:
+        """This vehicle is done: the shared start no longer waits for it."""
+        with self.lock:
+            self._active.discard(vid)
+
+    def active(self) -> set[str]:
+        return set(self._active)
+
+    def tick_time(self, vid: str, k: int) -> float:
+        """Vehicle vid's fleet tick k on the wall clock."""
+        return self.t0_s + self.phase_s[vid] + k * self.period_s
+
+    def tick_index(self, vid: str, t_s: float) -> int:
+        """The fleet tick of vid's grid instant nearest t_s."""
+        return round((t_s - self.t0_s - self.phase_s[vid]) / self.period_s)
+
+    def first_tick_after(self, t_s: float) -> int:
+        """The first fleet tick K with t0 + K * period > t_s."""
+        return math.floor((t_s - self.t0_s) / self.period_s) + 1
+
+    def grid(self, vid: str) -> Callable[[float], float]:
+        """For FlightRunner's ``tick_grid``: the first instant on vid's grid at or after a given time."""
+        def first(earliest_s: float) -> float:
+            k = math.ceil((earliest_s - self.t0_s - self.phase_s[vid]) / self.period_s - 1e-9)
+            return self.tick_time(vid, k)
+        return first
+
+
+class RealtimeVehicleClock:
+    """One vehicle's view (the Clock protocol of gcs/runtime/clock.py): the fleet's monotonic time; it
+    remembers the deadline it last slept to (the tick the runner is on, for the shared start)."""
+
+    def __init__(self, fleet: RealtimeFleetClock, vid: str) -> None:
+        self._fleet = fleet
+        self.vid = vid
+        self.last_deadline_s: float | None = None
+
+    def now(self) -> float:
+        return self._fleet.now()
+
+    def sleep_until(self, deadline_s: float) -> None:
+        self.last_deadline_s = deadline_s
+        f = self._fleet
+        remaining = deadline_s - f.now()
+        if remaining > f.spin_s:
+            f._sleep(remaining - f.spin_s)
+        while f.now() < deadline_s:
+            if f.spin_s <= 0:  # a sleep returned early (it may, by a few microseconds): sleep again
+                f._sleep(max(0.0, deadline_s - f.now()))
+
+
+class RealtimeSharedStart:
+    """Every vehicle's timeline begins at its own tick of one fleet tick K (see the module's docstring).
+
+    ``gate(vid)(t_s)`` is called once per tick after vid's estimate converged (t_s: the wall clock then).
+    The first call records vid as ready; once every vehicle still flying is ready, K is fixed as the first
+    fleet tick after the last one's readiness, and each vehicle's gate opens on its first tick at or after
+    its own tick K. Every vehicle's tick K lies after the instant K was fixed (the clock read under the lock),
+    so none can have passed it; a vehicle whose tick K overran (skipped) opens on its next tick."""
+
+    def __init__(self, clock: RealtimeFleetClock, views: dict[str, RealtimeVehicleClock]) -> None:
+        self._clock = clock
+        self._views = views
+        self._ready: dict[str, float] = {}
+        self.fleet_tick: int | None = None  # K
+        self.started: dict[str, dict[str, float]] = {}  # vid -> {"deadline_s", "t_s"} of its first timeline tick
+
+    @property
+    def start_s(self) -> float | None:
+        """Fleet tick K's instant on the wall clock (before the vehicles' phases), None if it never came."""
+        return None if self.fleet_tick is None else self._clock.t0_s + self.fleet_tick * self._clock.period_s
+
+    def gate(self, vid: str) -> Callable[[float], bool]:
+        def ready(t_s: float) -> bool:
+            c = self._clock
+            with c.lock:
+                self._ready.setdefault(vid, t_s)
+                if self.fleet_tick is None and all(v in self._ready for v in c._active):
+                    # the clock read under the lock: no vehicle can be past its tick K while K is chosen
+                    self.fleet_tick = c.first_tick_after(max(c.now(), *(self._ready[v] for v in c._active)))
+                if self.fleet_tick is None:
+                    return False
+                deadline = self._views[vid].last_deadline_s
+                on = c.tick_index(vid, deadline if deadline is not None else t_s)
+                if on < self.fleet_tick:
+                    return False
+                self.started[vid] = {"deadline_s": c.tick_time(vid, on), "t_s": t_s}
+                return True
+        return ready
+
+    def report(self) -> dict[str, Any]:
+        """fleet.json's "start": the fleet tick, each vehicle's start against it, and the spreads [ms]."""
+        s0 = self.start_s
+        if s0 is None:
+            return {"fleet_tick": None, "spread_ms": None, "deadline_spread_ms": None, "vehicles": {}}
+        per = {v: {"deadline_after_start_ms": (x["deadline_s"] - s0) * 1e3,
+                   "late_ms": (x["t_s"] - x["deadline_s"]) * 1e3, "t_after_start_ms": (x["t_s"] - s0) * 1e3}
+               for v, x in sorted(self.started.items())}
+        t = [x["t_s"] for x in self.started.values()]
+        d = [x["deadline_s"] for x in self.started.values()]
+        return {"fleet_tick": self.fleet_tick,
+                "spread_ms": (max(t) - min(t)) * 1e3 if t else None,
+                "deadline_spread_ms": (max(d) - min(d)) * 1e3 if d else None,
+                "vehicles": per}
+
+
+def loop_figures(summary: dict[str, Any] | None) -> tuple[dict[str, float | None], int | None]:
+    """A vehicle's (jitter p50/p99/max [ms], overruns) from its summary.json "loop"; None where not measured."""
+    loop = (summary or {}).get("loop") or {}
+    j = loop.get("jitter_ms") or {}
+    jitter = {"p50": j.get("median"), "p99": j.get("p99"), "max": j.get("max")}
+    return jitter, (loop.get("overruns") if summary is not None and jitter["p50"] is not None else None)
+
+
+class RealtimeFleet:
+    """What fleet_fly.py needs to fly a fleet in real time: the clock, each vehicle's view, the shared start,
+    the interpreter tuning, and the figures for fleet.json."""
+
+    def __init__(self, ids: list[str], rate_hz: float, tuning: RealtimeTuning | None = None,
+                 monotonic: Callable[[], float] = time.monotonic) -> None:
+        self.tuning = tuning or RealtimeTuning()
+        self.clock = RealtimeFleetClock(ids, rate_hz, monotonic=monotonic, spin_s=self.tuning.spin_s,
+                                        stagger=self.tuning.stagger)
+        self.views = {v: self.clock.view(v) for v in ids}
+        self.start = RealtimeSharedStart(self.clock, self.views)
+
+    def tuned(self) -> contextlib.AbstractContextManager[None]:
+        return tuned(self.tuning)
+
+    def add_to(self, doc: dict[str, Any], summaries: dict[str, dict[str, Any]]) -> None:
+        """fleet.json in real time: the mode, each vehicle's loop figures, the shared start's spread."""
+        doc["mode"] = "realtime"
+        for v in doc["vehicles"]:
+            v["jitter_ms"], v["overruns"] = loop_figures(summaries.get(v["id"]))
+            v["tick_phase_ms"] = self.clock.phase_s[v["id"]] * 1e3
+        doc["realtime"] = {
+            "rate_hz": 1.0 / self.clock.period_s, "tuning": self.tuning.as_dict(), "start": self.start.report(),
+            "jitter_note": "jitter = the tick's setpoint send time minus its deadline, on the ground station's "
+                           "monotonic clock right after the send; overruns = ticks skipped (later than a period); "
+                           "vehicle i ticks tick_phase_ms after each fleet tick (period * i / N with stagger)",
+        }

@@ -1,0 +1,277 @@
+"""`gcs fly FLEET.yaml --realtime`: every vehicle on the wall clock against its own real-time emulator process
+(real UDP), one tick grid, a shared start at one fleet tick, per-vehicle jitter figures, the fault policy.
+
+No timing pass/fail assertions: the figures are checked for being recorded, numeric and consistent, and the
+start only for what the shared start guarantees by construction (each vehicle's first timeline deadline is
+on its own grid, at or after the fleet tick K)."""
+
+from __future__ import annotations
+
+import gc
+import json
+import math
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs.runtime.fleet_realtime import (
+    RealtimeFleetClock,
+    RealtimeSharedStart,
+    RealtimeTuning,
+    loop_figures,
+    tuned,
+)
+
+RT = Path(__file__).parent / "data" / "fleet-2-rt.yaml"
+
+
+def run_fly(mission: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(out),
+                           "--perfect-sensing", "--telemetry", "off", "--realtime", *extra],
+                          capture_output=True, text=True, timeout=180, check=False)
+
+
+def load(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def _fault_fleet(tmp_path: Path, policy: str) -> Path:
+    text = RT.read_text().replace("on_vehicle_fault: land_all", f"on_vehicle_fault: {policy}")
+    # b2 is pushed by a constant 0.05 N along x (about 1.6 m/s^2): its tracking error passes 0.3 m early
+    text = text.replace("    system_id: 12\n", "    system_id: 12\n    link: {url: 'sitl?force=0.05,0,0'}\n")
+    path = tmp_path / f"fleet-rt-{policy}.yaml"
+    path.write_text(text)
+    return path
+
+
+def _check_loop_figures(f: dict, out: Path) -> None:
+    for v in f["vehicles"]:
+        s = load(out / v["id"] / "summary.json")
+        assert s["mode"] == "realtime"
+        j = v["jitter_ms"]
+        assert j["p50"] == s["loop"]["jitter_ms"]["median"]  # fleet.json carries the vehicle's own figures
+        assert j["p99"] == s["loop"]["jitter_ms"]["p99"]
+        assert j["max"] == s["loop"]["jitter_ms"]["max"]
+        assert all(isinstance(x, float) and math.isfinite(x) for x in j.values())
+        assert 0.0 <= j["p50"] <= j["p99"] <= j["max"]  # lateness: a tick never runs before its deadline
+        assert isinstance(v["overruns"], int)
+        assert v["overruns"] >= 0
+        assert v["overruns"] == s["loop"]["overruns"]
+
+
+@pytest.fixture(scope="module")
+def rt2(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rt2") / "flight"
+    return run_fly(RT, out), out
+
+
+def test_a_two_vehicle_fleet_flies_in_real_time_with_per_vehicle_jitter_figures(rt2):
+    proc, out = rt2
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr
+    assert "in real time at 100 Hz on one clock" in proc.stdout
+    f = load(out / "fleet.json")
+    assert f["mode"] == "realtime"
+    assert f["completed"]
+    assert f["verdict"] == "completed"
+    assert f["faults"] == []
+    _check_loop_figures(f, out)
+    for v in f["vehicles"]:
+        s = load(out / v["id"] / "summary.json")
+        assert s["completed"]
+        assert s["exit_reason"] == "completed"
+        assert s["landing"]["touchdown_confirmed"] is True
+        assert s["guarantees"]["within_eps_c"]
+        assert s["guarantees"]["within_thrust_limit"]
+        assert s["iae"] <= 0.3  # the lockstep flight of this plan: 0.08 m s; real time adds latency, not more
+        assert s["link_stats"]["timesync"] is not None
+    p = f["pairs"][0]
+    assert p["measured_planned_truth"]["scaled"] >= 1.0  # separated in truth
+    assert f["shared_start_vehicle_time_s"] is None  # the lockstep figure; real time has its own below
+
+
+def test_every_timeline_begins_at_the_shared_fleet_tick_on_its_own_grid(rt2):
+    proc, out = rt2
+    assert proc.returncode == 0, proc.stderr
+    f = load(out / "fleet.json")
+    rt = f["realtime"]
+    period_ms = 1000.0 / rt["rate_hz"]
+    start = rt["start"]
+    assert isinstance(start["fleet_tick"], int)
+    assert set(start["vehicles"]) == {"a1", "b2"}
+    phases = {v["id"]: v["tick_phase_ms"] for v in f["vehicles"]}
+    assert phases == pytest.approx({"a1": 0.0, "b2": period_ms / 2})  # the stagger: period * i / N
+    for vid, x in start["vehicles"].items():
+        # the first timeline tick is one of the vehicle's own ticks, at or after fleet tick K ...
+        k = (x["deadline_after_start_ms"] - phases[vid]) / period_ms
+        assert k == pytest.approx(round(k), abs=1e-6)
+        assert round(k) >= 0
+        # ... and ran at or after its deadline (lateness, finite)
+        assert 0.0 <= x["late_ms"] < math.inf
+        assert x["t_after_start_ms"] == pytest.approx(x["deadline_after_start_ms"] + x["late_ms"], abs=1e-6)
+    assert math.isfinite(start["spread_ms"])
+    assert math.isfinite(start["deadline_spread_ms"])
+    assert start["spread_ms"] >= 0.0
+
+
+def test_a_monitor_trip_in_real_time_lands_that_vehicle_and_land_all_lands_the_other(tmp_path):
+    out = tmp_path / "flight"
+    proc = run_fly(_fault_fleet(tmp_path, "land_all"), out)
+    assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr  # the tracking-error abort's exit code
+    f = load(out / "fleet.json")
+    assert f["mode"] == "realtime"
+    assert not f["completed"]
+    assert f["faults"][0]["vehicle"] == "b2"
+    assert "tracking error" in f["faults"][0]["message"]
+    b2, a1 = load(out / "b2" / "summary.json"), load(out / "a1" / "summary.json")
+    assert b2["exit_code"] == 5
+    assert b2["monitor"]["tripped"]
+    assert b2["landing"]["touchdown_confirmed"] is True
+    va1 = next(v for v in f["vehicles"] if v["id"] == "a1")
+    assert va1["asked_to_land_by_policy"]
+    assert not va1["completed"]
+    assert a1["exit_reason"].startswith("interrupted")
+    assert a1["landing"]["touchdown_confirmed"] is True
+    assert a1["phases_s"]["track"][1] < 3.0  # a1 left its plan (3 s) before its end
+    _check_loop_figures(f, out)
+
+
+def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path):
+    out = tmp_path / "flight"
+    proc = run_fly(_fault_fleet(tmp_path, "continue"), out)
+    assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
+    f = load(out / "fleet.json")
+    a1 = next(v for v in f["vehicles"] if v["id"] == "a1")
+    assert a1["completed"]
+    assert a1["exit_reason"] == "completed"
+    assert not a1["asked_to_land_by_policy"]
+    assert load(out / "a1" / "summary.json")["landing"]["touchdown_confirmed"] is True
+    assert f["verdict"] == "not completed"
+
+
+# ---- the clock and the shared start, on an injected clock (no waiting) ------------------------------------
+
+class FakeTime:
+    def __init__(self, t: float = 100.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        self.t += max(0.0, s)
+
+
+@given(n=st.integers(1, 16), rate=st.sampled_from([25.0, 50.0, 100.0, 200.0]), stagger=st.booleans(),
+       earliest=st.floats(-1.0, 50.0))
+@settings(max_examples=200, deadline=None)
+def test_each_vehicle_ticks_on_its_own_grid_at_the_rate_staggered_by_period_over_n(n, rate, stagger, earliest):
+    ft = FakeTime()
+    c = RealtimeFleetClock([f"v{i}" for i in range(n)], rate, monotonic=ft, sleep=ft.sleep, stagger=stagger)
+    period = 1.0 / rate
+    for i in range(n):
+        vid = f"v{i}"
+        assert c.phase_s[vid] == pytest.approx(i * period / n if stagger else 0.0)
+        first = c.grid(vid)(ft.t + earliest)
+        assert first >= ft.t + earliest - 1e-9
+        assert first < ft.t + earliest + period + 1e-9
+        k = c.tick_index(vid, first)
+        assert c.tick_time(vid, k) == pytest.approx(first, abs=1e-9)
+        assert c.tick_time(vid, k + 1) - first == pytest.approx(period)
+
+
+@given(n=st.integers(1, 8), data=st.data())
+@settings(max_examples=150, deadline=None)
+def test_the_shared_start_opens_every_gate_at_one_fleet_tick_after_the_last_ready(n, data):
+    """Vehicles tick on their grids in time order, each ready (estimate converged) at its own tick; some
+    ticks overrun (skipped). Every gate opens on the vehicle's first tick at or after fleet tick K, and K is
+    the first fleet tick after the last vehicle became ready."""
+    ft = FakeTime()
+    ids = [f"v{i}" for i in range(n)]
+    c = RealtimeFleetClock(ids, 100.0, monotonic=ft, sleep=ft.sleep)
+    views = {v: c.view(v) for v in ids}
+    start = RealtimeSharedStart(c, views)
+    gates = {v: start.gate(v) for v in ids}
+    ready_k = {v: data.draw(st.integers(1, 40)) for v in ids}
+    skip = {v: set(data.draw(st.lists(st.integers(1, 60), max_size=5))) for v in ids}
+    opened: dict[str, int] = {}
+    ready_at: dict[str, float] = {}
+    events = sorted((c.tick_time(v, k), v, k) for v in ids for k in range(1, 70))
+    for t, v, k in events:
+        if v in opened or k < ready_k[v] or k in skip[v]:
+            continue
+        late = data.draw(st.floats(0.0, 0.009))  # a late tick, still within its period
+        ft.t = t + late
+        views[v].sleep_until(t)  # already past: returns at once, remembers the deadline
+        ready_at.setdefault(v, ft.t)
+        if gates[v](ft.t):
+            opened[v] = k
+    assert set(opened) == set(ids)
+    K = start.fleet_tick
+    assert c.first_tick_after(max(ready_at.values())) == K
+    for v, k in opened.items():
+        assert k >= K
+        assert all(j in skip[v] for j in range(K, k))  # opened at K unless K (and the ticks after) were skipped
+    rep = start.report()
+    assert rep["fleet_tick"] == K
+    assert all(x["late_ms"] >= 0 for x in rep["vehicles"].values())
+
+
+def test_a_vehicle_that_leaves_no_longer_holds_the_shared_start():
+    ft = FakeTime()
+    c = RealtimeFleetClock(["a", "b"], 100.0, monotonic=ft, sleep=ft.sleep)
+    views = {v: c.view(v) for v in "ab"}
+    start = RealtimeSharedStart(c, views)
+    ga = start.gate("a")
+    views["a"].sleep_until(c.tick_time("a", 3))
+    assert not ga(ft.t)  # b is not ready
+    c.leave("b")  # b failed before its estimate converged
+    views["a"].sleep_until(c.tick_time("a", 4))
+    assert not ga(ft.t)  # K is fixed now, at the first fleet tick after this instant
+    assert start.fleet_tick == 5
+    views["a"].sleep_until(c.tick_time("a", 5))
+    assert ga(ft.t)
+    assert start.report()["vehicles"]["a"]["deadline_after_start_ms"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_sleep_until_never_returns_before_the_deadline_and_spins_only_when_asked():
+    ft = FakeTime()
+    sleeps: list[float] = []
+
+    def sleep(s: float) -> None:
+        sleeps.append(s)
+        ft.t += s - 0.0001 if len(sleeps) == 1 else s  # the first sleep returns early: the clock sleeps again
+    c = RealtimeFleetClock(["a"], 100.0, monotonic=ft, sleep=sleep, spin_s=0.0)
+    v = c.view("a")
+    v.sleep_until(ft.t + 0.004)
+    assert ft.t >= v.last_deadline_s
+    assert len(sleeps) > 1
+
+
+def test_the_tuning_is_applied_for_the_flight_and_restored_after():
+    before = (sys.getswitchinterval(), gc.get_threshold())
+    seen = {}
+
+    def inside() -> None:
+        seen["switch"], seen["gc"], seen["frozen"] = sys.getswitchinterval(), gc.get_threshold(), gc.get_freeze_count()
+    with tuned(RealtimeTuning(switch_interval_s=0.001, gc_freeze=True, gc_threshold0=12345)):
+        t = threading.Thread(target=inside)
+        t.start()
+        t.join()
+    assert seen["switch"] == pytest.approx(0.001)
+    assert seen["gc"][0] == 12345
+    assert seen["gc"][1:] == before[1][1:]
+    assert seen["frozen"] > 0
+    assert (sys.getswitchinterval(), gc.get_threshold()) == before
+    assert gc.get_freeze_count() == 0
+
+
+def test_loop_figures_are_null_where_not_measured():
+    assert loop_figures(None) == ({"p50": None, "p99": None, "max": None}, None)
+    j, o = loop_figures({"loop": {"jitter_ms": {"median": 0.2, "p99": 0.7, "max": 2.0}, "overruns": 3}})
+    assert j == {"p50": 0.2, "p99": 0.7, "max": 2.0}
+    assert o == 3
