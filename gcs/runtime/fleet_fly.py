@@ -199,7 +199,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
                            hold_s=(lambda: v.mission.hover_s if land_all.is_set() and not stop() else 0.0)
                            if policy == "hold" else None,  # Ctrl-C still lands at once
                            on_summary=lambda s: summaries.__setitem__(v.id, s),
-                           tick_grid=None if rt is None else clock.grid(v.id))
+                           tick_grid=None if rt is None else clock.grid(v.id),
+                           link_tick_offset=0 if rt is None else rt.link_tick_offset(v.id))
         try:
             fly(req, progress=lambda line: say(f"{v.id}: {line}"), slot=slot)
         except GcsError as exc:

@@ -225,6 +225,16 @@ class RealtimeFleet:
         self.views = {v: self.clock.view(v) for v in ids}
         self.start = RealtimeSharedStart(self.clock, self.views)
 
+    def link_tick_offset(self, vid: str, link_period_s: float = 1.0) -> int:
+        """Vehicle i's once-a-second link sample and record checkpoint (summary.json rewritten: milliseconds
+        of Python holding the interpreter lock) falls i / N of a second after vehicle 0's, not on the same
+        tick for every vehicle, where they queued behind each other and delayed the ticks after them."""
+        if not self.tuning.stagger:
+            return 0
+        every = max(1, round(link_period_s / self.clock.period_s))
+        ids = list(self.views)
+        return round(ids.index(vid) * every / len(ids))
+
     def tuned(self) -> contextlib.AbstractContextManager[None]:
         return tuned(self.tuning)
 

@@ -73,6 +73,7 @@ class FlightOptions:
     max_position_error_m: float | None = None  # m: tracking-error monitor (None: off)
     touchdown: TouchdownConfig = field(default_factory=TouchdownConfig)
     estimate: ConvergenceRule = field(default_factory=ConvergenceRule)  # preflight wait for the estimate
+    link_tick_offset: int = 0  # a real-time fleet: this vehicle's link-sample/checkpoint ticks, shifted
 
 
 @dataclass
@@ -281,7 +282,7 @@ class FlightRunner:
                 self.figures.add(sample)
             for s in self.sinks:
                 s.publish_tick(sample)
-            if self.tick % link_every == 0:
+            if (self.tick + self.opt.link_tick_offset) % link_every == 0:
                 self._link_sample(t)
                 self.checkpoint(t)  # after the send: the record survives even a SIGKILL
             self._report(t, phase, sample)

@@ -221,6 +221,7 @@ class VehicleSlot:
     hold_s: Callable[[], float] | None = None  # stopped by the fleet: hover this long before landing
     on_summary: Callable[[dict[str, Any]], None] = lambda _s: None
     tick_grid: Callable[[float], float] | None = None  # real time: the fleet's tick grid (fleet_realtime.py)
+    link_tick_offset: int = 0  # real time: this vehicle's checkpoints apart from the others' (fleet_realtime.py)
 
 
 def fly(request: FlyRequest, progress: Callable[[str], None] = print, slot: VehicleSlot | None = None) -> int:
@@ -295,7 +296,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
                             max_vertical_acc_m_s2=0.5 * design.U[2])
     options = FlightOptions(rate_hz=mission.rate_hz, lockstep=lockstep, start=start, floor_z_m=floor_z,
                             connect_timeout_s=request.connect_timeout_s,
-                            max_position_error_m=getattr(mission, "max_position_error_m", None))
+                            max_position_error_m=getattr(mission, "max_position_error_m", None),
+                            link_tick_offset=slot.link_tick_offset if slot is not None else 0)
     figures = FlightFigures(period_s=1.0 / mission.rate_hz, iae_start_s=reference.t0_s, iae_end_s=reference.tf_s,
                             eps_c=design.eps_c, thrust_limit_m_s2=design.thrust_limit_m_s2, U=design.U)
     clock: Clock = LockstepClock() if lockstep else WallClock()

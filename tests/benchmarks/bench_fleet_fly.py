@@ -1,4 +1,5 @@
-"""Fleet flight benchmark (run by hand: python tests/benchmarks/bench_fleet_fly.py [--sizes 1,2,4,8,16] [--repeats 1]).
+"""Fleet flight benchmark (run by hand: python tests/benchmarks/bench_fleet_fly.py [--sizes 1,2,4,8,16] [--repeats 1]
+[--mode lockstep|realtime|both] [--variants new,old,...] [--plan-s 10]).
 
 `gcs fly FLEET.yaml --perfect-sensing --telemetry off` in lockstep for fleets of N vehicles (one emulator
 process each, one runner thread each, one fleet clock), and prints per N: the whole command's wall time
@@ -7,11 +8,20 @@ included), the wall time per flight-second (< 1: faster than real time), the rat
 process, and the fleet clock's waits (sleep_until calls that waited for another vehicle). The fleets: N
 vehicles on parallel hops, 0.6 m apart in y and 0.8 m in height (4 per layer), so the plan is quick and
 the figure is the flying.
+
+Real time (``--mode realtime`` or ``both``, the default): `gcs fly FLEET.yaml --realtime` (every emulator in
+real time, one runner thread each on one wall clock, gcs/runtime/fleet_realtime.py), one fresh process per
+run, once per tuning variant (VARIANTS below; ``new`` is the default tuning, ``old`` the single flight's
+wall clock as it was: 0.5 ms spin, no stagger, no GC tuning). Per N: each vehicle's loop jitter (the tick's
+send lateness against its deadline, summary.json "loop") p50 / p99 / max in ms, the overruns (skipped
+ticks), and the CPU per flight-second of the ground station (planning's CPU time subtracted) and of all
+emulators: more than the machine's cores is where it cannot keep up.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -38,12 +48,23 @@ vehicle: {mass_kg: 0.03166, start: airborne, floor_z_m: -1.0}
 """
 
 
-def fleet_text(n: int) -> str:
+VARIANTS = {  # RealtimeTuning keyword arguments (gcs/runtime/fleet_realtime.py)
+    "new": {},
+    "old": {"spin_s": 0.0005, "stagger": False, "gc_freeze": False, "gc_threshold0": None},
+    "spin": {"spin_s": 0.0005},
+    "nostagger": {"stagger": False},
+    "nogc": {"gc_freeze": False, "gc_threshold0": None},
+    "switch1ms": {"switch_interval_s": 0.001},
+    "switch02ms": {"switch_interval_s": 0.0002},
+}
+
+
+def fleet_text(n: int, plan_s: float = 10.0) -> str:
     rows = []
     for i in range(n):
         y, z = 0.6 * (i % 4), 0.8 * (i // 4)
         rows.append(f"  - {{id: v{i + 1}, system_id: {i + 1}, waypoints: {{positions_m: [[0, {y:g}, {z:g}], "
-                    f"[1, {y:g}, {z + 0.3:g}], [2, {y:g}, {z:g}]], times_s: [0, 5, 10]}}}}\n")
+                    f"[1, {y:g}, {z + 0.3:g}], [2, {y:g}, {z:g}]], times_s: [0, {plan_s / 2:g}, {plan_s:g}]}}}}\n")
     return HEAD.format(n=n) + "".join(rows) + TAIL
 
 
@@ -60,21 +81,80 @@ def fly(path: Path, out: Path) -> tuple[float, dict, float]:
     return wall, fleet, flown
 
 
+def child(path: str, out: str, variant: str) -> None:
+    """One real-time fleet flight in this process, with a tuning variant (the CLI has only the default)."""
+    from gcs.runtime.fleet_fly import fly_fleet
+    from gcs.runtime.fleet_realtime import RealtimeTuning
+    from gcs.runtime.fly import FlyRequest
+
+    request = FlyRequest(mission_path=Path(path), out_dir=Path(out), sensing="perfect", realtime=True,
+                         telemetry=False)
+    tuning = dataclasses.replace(RealtimeTuning(), **VARIANTS[variant])
+    raise SystemExit(fly_fleet(request, progress=lambda _line: None, tuning=tuning))
+
+
+def fly_realtime(path: Path, out: Path, variant: str) -> tuple[dict, float]:
+    proc = subprocess.run([sys.executable, __file__, "--child", str(path), str(out), variant],
+                          capture_output=True, text=True, check=False)
+    if not (out / "fleet.json").exists():
+        raise SystemExit(f"real-time fleet flight left no fleet.json ({proc.returncode}): {proc.stderr[-1500:]}")
+    fleet = json.loads((out / "fleet.json").read_text())
+    flown = max(max(end for _, end in json.loads((out / v["id"] / "summary.json").read_text())["phases_s"].values())
+                + 0.5 for v in fleet["vehicles"])
+    return fleet, flown
+
+
+def realtime_table(root: Path, sizes: list[int], variants: list[str], plan_s: float) -> None:
+    print("\nreal time (jitter = send lateness against the tick's deadline, ms; per vehicle, then over vehicles)")
+    print("variant   N  done  p50_med  p99_med  p99_worst  max_worst  overruns  start_spread  cpu_gs/s  cpu_emu/s"
+          "  load")
+    for variant in variants:
+        for n in sizes:
+            path = root / f"fleet-{n}.yaml"
+            path.write_text(fleet_text(n, plan_s))
+            fleet, flown = fly_realtime(path, root / f"rt-{variant}-{n}", variant)
+            vs = fleet["vehicles"]
+            p50 = [v["jitter_ms"]["p50"] for v in vs if v["jitter_ms"]["p50"] is not None]
+            p99 = [v["jitter_ms"]["p99"] for v in vs if v["jitter_ms"]["p99"] is not None]
+            mx = [v["jitter_ms"]["max"] for v in vs if v["jitter_ms"]["max"] is not None]
+            over = sum(v["overruns"] or 0 for v in vs)
+            t = fleet["timing"]
+            gs = (t["cpu_ground_station_s"] - t["plan_time_s"]) / flown
+            emu = t["cpu_emulators_s"] / flown
+            spread = fleet["realtime"]["start"]["spread_ms"]
+            done = sum(v["completed"] for v in vs)
+            med = statistics.median
+            print(f"{variant:<8} {n:>2} {done:>3}/{n:<2} {med(p50):>7.3f} {med(p99):>8.3f} {max(p99):>10.3f} "
+                  f"{max(mx):>10.2f} {over:>9} {spread if spread is not None else float('nan'):>11.2f}ms "
+                  f"{gs:>9.3f} {emu:>10.3f}  {os.getloadavg()[0]:.1f}")
+            print(f"{'':<12}p99 per vehicle [ms]: " + " ".join(f"{x:.2f}" for x in p99))
+
+
 def main() -> None:
+    if len(sys.argv) == 5 and sys.argv[1] == "--child":
+        child(*sys.argv[2:])
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="1,2,4,8,16")
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--mode", choices=("lockstep", "realtime", "both"), default="both")
+    ap.add_argument("--variants", default="new,old", help=f"real-time tunings: {', '.join(VARIANTS)}")
+    ap.add_argument("--plan-s", type=float, default=10.0, help="each vehicle's plan length [s]")
     args = ap.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start "
           "(other sessions share it)")
+    if args.mode == "realtime":
+        with tempfile.TemporaryDirectory() as tmp:
+            realtime_table(Path(tmp), sizes, args.variants.split(","), args.plan_s)
+        print(f"load average {os.getloadavg()[0]:.1f} at the end")
+        return
     print("  N  wall[s]  flown[s]  wall/flight-s  vs N=1  plan[s]  clock_waits  min_sep_scaled  cpu_gs[s]  cpu_emu[s]")
     base = None
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         for n in sizes:
             path = root / f"fleet-{n}.yaml"
-            path.write_text(fleet_text(n))
+            path.write_text(fleet_text(n, args.plan_s))
             runs = [fly(path, root / f"f{n}-{k}") for k in range(args.repeats)]
             wall = statistics.median(r[0] for r in runs)
             fleet, flown = runs[-1][1], runs[-1][2]
@@ -85,6 +165,8 @@ def main() -> None:
                   f"{fleet['timing']['plan_time_s']:>8.2f} {fleet['timing']['lockstep_waits']:>12} "
                   f"{min(seps) if seps else float('nan'):>15.2f} {fleet['timing']['cpu_ground_station_s']:>10.2f} "
                   f"{fleet['timing']['cpu_emulators_s']:>11.2f}")
+        if args.mode == "both":
+            realtime_table(root, sizes, args.variants.split(","), args.plan_s)
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 
