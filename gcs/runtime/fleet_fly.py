@@ -12,6 +12,10 @@ a single flight's folder) and telemetry key (its vehicle id). What couples them:
   ``hold`` to hover where it is for flight.hover_s and then land, with ``continue`` the others fly on;
 - the shared-link budget (gcs/link/fleet_budget.py), refused before anything is planned or flown.
 
+With ``--realtime`` (request.realtime) the lockstep clock and start are replaced by the real-time ones of
+gcs/runtime/fleet_realtime.py: one wall clock and tick grid (ticks staggered by period / N), a shared start
+at one fleet tick, each vehicle's jitter figures in fleet.json; the rest is the same.
+
 FLIGHT/fleet.json (docs/flight-record.md, "Fleet flights"): per vehicle the verdict, IAE and exit reason,
 the fleet's verdict, and per pair the certified minimum separation and the measured one (from the
 estimates each vehicle reported and, for sitl, from the emulators' truth.csv), on the vehicles' common

@@ -206,6 +206,8 @@ class FlightRunner:
                 break
             self._fold(left - 0.0008)
         self.clock.sleep_until(deadline)
+        if left < 0.0:  # a late tick (this loop got no CPU): read what came meanwhile, so the staleness judged
+            self._fold(0.0)  # is the vehicle's, not the ground station's own stall
         return self.clock.now() - tel.position_rx_s <= self.opt.telemetry_timeout_s
 
     # ---- sending ------------------------------------------------------------------------------

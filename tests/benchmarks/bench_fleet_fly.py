@@ -128,6 +128,9 @@ def realtime_table(root: Path, sizes: list[int], variants: list[str], plan_s: fl
                   f"{max(mx):>10.2f} {over:>9} {spread if spread is not None else float('nan'):>11.2f}ms "
                   f"{gs:>9.3f} {emu:>10.3f}  {os.getloadavg()[0]:.1f}")
             print(f"{'':<12}p99 per vehicle [ms]: " + " ".join(f"{x:.2f}" for x in p99))
+            why = sorted({v["exit_reason"][:90] for v in vs if not v["completed"]})
+            if why:
+                print(f"{'':<12}not completed: " + "; ".join(why))
 
 
 def main() -> None:
