@@ -153,6 +153,23 @@ def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path):
     assert f["verdict"] == "not completed"
 
 
+def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tmp_path):
+    out = tmp_path / "flight"
+    proc = run_fly(_fault_fleet(tmp_path, "hold"), out)
+    assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
+    f = load(out / "fleet.json")
+    a1 = load(out / "a1" / "summary.json")
+    va1 = next(v for v in f["vehicles"] if v["id"] == "a1")
+    assert va1["asked_to_land_by_policy"]
+    hold = a1["phases_s"]["hold"]
+    assert 0.0 < hold[0] < a1["phases_s"]["track"][1] + 0.02  # a1 held from where it left its plan
+    # flight.hover_s = 0.5 s of hold ticks (flight time counts ticks flown, so skipped ticks do not shorten it)
+    assert hold[1] - hold[0] == pytest.approx(0.5 - 0.01, abs=1e-6)
+    assert a1["phases_s"]["land"][0] >= hold[1]
+    assert a1["landing"]["touchdown_confirmed"] is True
+    assert a1["exit_reason"].startswith("interrupted")
+
+
 # ---- the clock and the shared start, on an injected clock (no waiting) ------------------------------------
 
 class FakeTime:
