@@ -292,3 +292,50 @@ def test_loop_figures_are_null_where_not_measured():
     j, o = loop_figures({"loop": {"jitter_ms": {"median": 0.2, "p99": 0.7, "max": 2.0}, "overruns": 3}})
     assert j == {"p50": 0.2, "p99": 0.7, "max": 2.0}
     assert o == 3
+
+
+class QueuedLink:
+    """A link whose socket holds LOCAL_POSITION_NED frames the loop has not read yet (it got no CPU)."""
+
+    def __init__(self, clock: FakeTime) -> None:
+        self.clock = clock
+        self.queued: list = []
+        self.polls: list[float] = []
+
+    def poll(self, timeout_s: float) -> list:
+        self.polls.append(timeout_s)
+        self.clock.t += timeout_s  # a poll with nothing to read waits its timeout
+        out, self.queued = self.queued, []
+        return out
+
+
+def _position(t_ms: int):
+    from pymavlink.dialects.v20 import common
+
+    return common.MAVLink_local_position_ned_message(t_ms, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("vehicle_sent", [True, False])
+def test_a_late_tick_reads_the_socket_before_judging_the_telemetry_stale(vehicle_sent):
+    """The ground station stalls 0.7 s (> the 0.5 s telemetry timeout) between two ticks. If the vehicle
+    kept sending, its frames wait in the socket: the late tick reads them and the telemetry is fresh. If it
+    did not, the telemetry is stale (the failsafe follows what the vehicle does, not our own stall)."""
+    from gcs.runtime.clock import Deadlines
+    from gcs.runtime.flight import FlightOptions, FlightRunner
+
+    ft = FakeTime(10.0)
+    c = RealtimeFleetClock(["a"], 100.0, monotonic=ft, sleep=ft.sleep)
+    link = QueuedLink(ft)
+    runner = FlightRunner(link, None, None, c.view("a"), FlightOptions(rate_hz=100.0, lockstep=False), None)
+    runner._deadlines = Deadlines(ft.t + 0.01, 100.0)
+    link.queued = [_position(1000)]
+    assert runner._wait_tick()  # on time: the frame is read while waiting for the deadline
+    assert runner.telemetry.position_time_ms == 1000
+    runner._deadlines.next(ft.t)
+    ft.t += 0.7  # the stall: this loop got no CPU
+    if vehicle_sent:
+        link.queued = [_position(1690)]
+    fresh = runner._wait_tick()
+    assert fresh is vehicle_sent
+    assert runner.telemetry.position_time_ms == (1690 if vehicle_sent else 1000)
+    assert link.polls[-1] == 0.0  # the late tick's read does not wait
