@@ -222,11 +222,16 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
              f"record in {folder}{where}")
 
     def record() -> dict[str, Any]:
-        doc = fleet_summary(fleet, res, ids, summaries, errors, faults, watches, folders, policy,
+        have = dict(summaries)
+        for v in ids:  # a flight still running (a second Ctrl-C): its last once-a-second checkpoint
+            if v not in have:
+                with contextlib.suppress(OSError, ValueError):
+                    have[v] = json.loads((folders[v] / "summary.json").read_text())
+        doc = fleet_summary(fleet, res, ids, have, errors, faults, watches, folders, policy,
                             time.monotonic() - wall0, clock.waits if rt is None else 0)
         doc["shared_start_vehicle_time_s"] = start.start_s if rt is None else None
         if rt is not None:
-            rt.add_to(doc, summaries)
+            rt.add_to(doc, have)
         doc["plan"] = fleet_to_dict(res, {v: f"{v}/plan.json" for v in ids})
         tmp = folder / "fleet.json.tmp"
         tmp.write_text(json.dumps(doc, indent=1, default=str) + "\n")

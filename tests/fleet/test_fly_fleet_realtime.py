@@ -13,6 +13,7 @@ import math
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -168,6 +169,35 @@ def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tm
     assert a1["phases_s"]["land"][0] >= hold[1]
     assert a1["landing"]["touchdown_confirmed"] is True
     assert a1["exit_reason"].startswith("interrupted")
+
+
+def test_a_second_ctrl_c_still_leaves_fleet_json_with_each_vehicles_last_record(tmp_path):
+    import re
+    import signal
+
+    out = tmp_path / "flight"
+    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "fly", str(RT), "--out", str(out), "--perfect-sensing",
+                             "--telemetry", "off", "--realtime"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if re.match(r"b2: \[ *[0-9.]+ s\] phase: track", line):
+            proc.send_signal(signal.SIGINT)  # the first lands every vehicle (seconds) ...
+            time.sleep(0.3)  # (two signals sent at once may arrive as one)
+            proc.send_signal(signal.SIGINT)  # ... the second one gives up waiting for that
+            break
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert "error: interrupted" in err  # the second Ctrl-C's own line, not a landing's end
+    f = load(out / "fleet.json")
+    assert not f["completed"]
+    assert f["mode"] == "realtime"
+    for v in f["vehicles"]:
+        # each vehicle's entry is its own record (its last checkpoint while in flight), not "did not start"
+        assert v["exit_reason"].startswith(("in flight", "interrupted")), v["exit_reason"]
+        assert isinstance(v["estimate_wait_ticks"], int)  # from the checkpoint: the runner had started
+        assert not v["completed"]
 
 
 # ---- the clock and the shared start, on an injected clock (no waiting) ------------------------------------
