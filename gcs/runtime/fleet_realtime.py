@@ -12,7 +12,7 @@ against its own real-time emulator. What couples their loops in time:
   first fleet tick after the last vehicle still flying reported its estimate converged; vehicle i begins
   at its own tick K (``t0 + K * period + phase_i``). The same ``gate(vid)`` interface as the lockstep
   SharedStart (gcs/runtime/fleet_clock.py) and FlightRunner's ``start_gate``.
-- ``RealtimeTuning`` and ``tuned``: the interpreter settings the fleet flies with (docs/fleet.md, "Real
+- ``RealtimeTuning`` and ``tuned``: the interpreter settings the fleet flies with (docs/fleet-flight.md, "Real
   time", says which were chosen by measurement and why), restored afterwards.
 
 Jitter, as the single flight records it (gcs/runtime/flight.py, ``jitter_s`` of each tick): the lateness of
@@ -37,7 +37,7 @@ from typing import Any
 
 @dataclass(frozen=True)
 class RealtimeTuning:
-    """How a real-time fleet's threads share one interpreter (the defaults: docs/fleet.md, "Real time")."""
+    """How a real-time fleet's threads share one interpreter (the defaults: docs/fleet-flight.md, "Real time")."""
 
     spin_s: float = 0.0  # busy-wait this close to a deadline (holds the interpreter lock); 0: sleep only
     stagger: bool = True  # vehicle i ticks period * i / N after fleet tick K
