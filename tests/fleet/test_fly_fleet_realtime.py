@@ -171,6 +171,36 @@ def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tm
     assert a1["exit_reason"].startswith("interrupted")
 
 
+def test_an_emulator_killed_in_real_time_fails_that_vehicle_and_land_all_lands_the_other(tmp_path):
+    import os
+    import re
+    import signal
+
+    out = tmp_path / "flight"
+    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "fly", str(RT), "--out", str(out), "--perfect-sensing",
+                             "--telemetry", "off", "--realtime"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    pid = None
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        m = re.match(r"b2: .* on sitl \(firmware_sim pid (\d+) ", line)
+        if m:
+            pid = int(m.group(1))
+        if pid is not None and re.match(r"b2: \[ *[0-9.]+ s\] phase: track", line):
+            os.kill(pid, signal.SIGKILL)  # b2's vehicle is gone mid-flight
+            break
+    _, err = proc.communicate(timeout=60)
+    assert pid is not None, err
+    assert proc.returncode == 3, err
+    f = load(out / "fleet.json")
+    b2, a1 = load(out / "b2" / "summary.json"), load(out / "a1" / "summary.json")
+    assert b2["exit_reason"].startswith("error: sitl: the emulator exited with code -9"), b2["exit_reason"]
+    assert f["faults"][0]["vehicle"] == "b2"
+    assert a1["exit_reason"].startswith("interrupted")  # land_all: a1 landed from where it was
+    assert a1["landing"]["touchdown_confirmed"] is True
+    assert a1["phases_s"]["track"][1] < 3.0
+
+
 def test_a_second_ctrl_c_still_leaves_fleet_json_with_each_vehicles_last_record(tmp_path):
     import re
     import signal
