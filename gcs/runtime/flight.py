@@ -73,6 +73,7 @@ class FlightOptions:
     max_position_error_m: float | None = None  # m: tracking-error monitor (None: off)
     touchdown: TouchdownConfig = field(default_factory=TouchdownConfig)
     estimate: ConvergenceRule = field(default_factory=ConvergenceRule)  # preflight wait for the estimate
+    link_tick_offset: int = 0  # a real-time fleet: this vehicle's link-sample/checkpoint ticks, shifted
 
 
 @dataclass
@@ -103,6 +104,7 @@ class FlightRunner:
         scale_config: ts.ThrustScaleConfig | None = None,
         start_gate: Callable[[float], bool] | None = None,
         hold_s: Callable[[], float] | None = None,
+        tick_grid: Callable[[float], float] | None = None,
     ) -> None:
         self.link = link
         self.profile = profile
@@ -136,6 +138,7 @@ class FlightRunner:
         self.scale_config = scale_config  # None: trust the thrust curve (flight.thrust_scale: model)
         self.start_gate = start_gate  # a fleet's shared start: after the estimate wait, True once all may go
         self.hold_s = hold_s  # a fleet's hold policy: seconds to hover in place when stopped, before landing
+        self.tick_grid = tick_grid  # a real-time fleet: the first deadline on this vehicle's grid at or after t
         self.scale: ts.ThrustScaleState | None = None
         self.scale_valid_at_s: float | None = None  # flight time the estimate first became valid
         self.scale_range: list[float] = []  # [min, max] of the estimate used while airborne
@@ -203,6 +206,8 @@ class FlightRunner:
                 break
             self._fold(left - 0.0008)
         self.clock.sleep_until(deadline)
+        if left < 0.0:  # a late tick (this loop got no CPU): read what came meanwhile, so the staleness judged
+            self._fold(0.0)  # is the vehicle's, not the ground station's own stall
         return self.clock.now() - tel.position_rx_s <= self.opt.telemetry_timeout_s
 
     # ---- sending ------------------------------------------------------------------------------
@@ -279,7 +284,7 @@ class FlightRunner:
                 self.figures.add(sample)
             for s in self.sinks:
                 s.publish_tick(sample)
-            if self.tick % link_every == 0:
+            if (self.tick + self.opt.link_tick_offset) % link_every == 0:
                 self._link_sample(t)
                 self.checkpoint(t)  # after the send: the record survives even a SIGKILL
             self._report(t, phase, sample)
@@ -390,7 +395,8 @@ class FlightRunner:
         self._window0 = (self.link.stats.frames_in, self.link.stats.frames_lost, self.clock.now())
         if not opt.lockstep:
             self._prime()
-            self._deadlines = Deadlines(self.clock.now() + self.period_s, opt.rate_hz)
+            first = self.clock.now() + self.period_s
+            self._deadlines = Deadlines(self.tick_grid(first) if self.tick_grid else first, opt.rate_hz)
         start_ref = prof.sample(prof.t_start_s)
         problem = self._await_estimate(t0)
         if problem:
