@@ -175,6 +175,9 @@ def fly_part(request: Any, args: argparse.Namespace, progress: Callable[[str], N
     if not is_fleet_file(args.mission):
         raise UsageError(f"{args.mission}: --vehicles / --coordinate are for fleet files (docs/mission-file.md, "
                          "'Fleet missions'); drop them for a single mission")
+    if request.realtime:
+        raise UsageError("--realtime: a part of a fleet flies in lockstep only for now (the start instant across "
+                         "machines is built, gcs/coordination/wall_start.py, not yet wired); drop --realtime")
     for given, flag in ((request.dashboard, "--dashboard"), (request.rrd, "--rrd")):
         if given:  # one recording of every part's vehicles is the router's: gcs dashboard --connect ENDPOINT
             raise UsageError(f"{flag}: a part of a fleet has no dashboard of its own; run `gcs dashboard --connect "

@@ -12,6 +12,10 @@ a single flight's folder) and telemetry key (its vehicle id). What couples them:
   ``hold`` to hover where it is for flight.hover_s and then land, with ``continue`` the others fly on;
 - the shared-link budget (gcs/link/fleet_budget.py), refused before anything is planned or flown.
 
+With ``--realtime`` (request.realtime) the lockstep clock and start are replaced by the real-time ones of
+gcs/runtime/fleet_realtime.py: one wall clock and tick grid (ticks staggered by period / N), a shared start
+at one fleet tick, each vehicle's jitter figures in fleet.json; the rest is the same.
+
 FLIGHT/fleet.json (docs/flight-record.md, "Fleet flights"): per vehicle the verdict, IAE and exit reason,
 the fleet's verdict, and per pair the certified minimum separation and the measured one (from the
 estimates each vehicle reported and, for sitl, from the emulators' truth.csv), on the vehicles' common
@@ -20,6 +24,7 @@ time stamps.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import threading
@@ -120,9 +125,12 @@ def measured_separation(ids: list[str], watches: dict[str, VehicleWatch], folder
     return out
 
 
-def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, part: Any = None) -> int:
-    """Plan a fleet together and fly every vehicle in lockstep; returns the exit code (0: all completed).
-    part: this process flies only part.vehicles, coordinated with the other parts (gcs/coordination/part.py)."""
+def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuning: Any = None,
+              part: Any = None) -> int:
+    """Plan a fleet together and fly every vehicle in lockstep (or, with request.realtime, in real time on one
+    wall clock: gcs/runtime/fleet_realtime.py); returns the exit code (0: all completed). tuning: real time
+    only, a RealtimeTuning (None: its defaults). part: this process flies only part.vehicles, coordinated
+    with the other parts (lockstep only; gcs/coordination/part.py)."""
     from gcs.link.fleet_budget import fleet_link_problems
     from gcs.mission.fleet import load_fleet
     from gcs.planning.fleet import plan_fleet
@@ -133,8 +141,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, part
         if given:
             raise LinkError(f"{flag} {given!r}: a fleet mission gives each vehicle its own link (vehicles[i].link); "
                             f"drop {flag}")
-    if request.realtime or request.lockstep is False:
-        raise LinkError("a fleet flies in lockstep only for now (one clock for every emulator); drop --realtime")
+    if request.lockstep is False and not request.realtime:
+        raise LinkError("a fleet flies in lockstep or with --realtime (one clock for every emulator)")
     fleet = load_fleet(request.mission_path)
     problems = fleet_link_problems(fleet)
     if problems:  # before planning and before anything flies
@@ -166,9 +174,14 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, part
         if bus is not None:
             bus.close()
         raise
+    rt = None
+    if request.realtime:  # one wall clock and tick grid for the fleet, a shared start at one fleet tick
+        from gcs.runtime.fleet_realtime import RealtimeFleet
+
+        rt = RealtimeFleet(ids, fleet.vehicles[0].mission.rate_hz, tuning)
     remote = part.remote if part is not None else None  # the other parts' clocks (gcs/coordination)
-    clock = FleetClock(ids, remote=remote)
-    start = SharedStart(clock, remote=remote)
+    clock: Any = FleetClock(ids, remote=remote) if rt is None else rt.clock
+    start: Any = SharedStart(clock, remote=remote) if rt is None else rt.start
     policy = fleet.settings.on_vehicle_fault
     land_all = threading.Event()
     faults: list[dict[str, Any]] = []
@@ -207,50 +220,78 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, part
         v = fleet.vehicles[i]
         req = dataclasses.replace(request, mission_path=Path(request.mission_path), out_dir=folders[v.id],
                                   vehicle_id=v.id, seed=request.seed + i, dashboard=None, rrd=False)
-        slot = VehicleSlot(mission=v.mission, result=res.results[i], clock=clock.view(v.id),
+        slot = VehicleSlot(mission=v.mission, result=res.results[i],
+                           clock=clock.view(v.id) if rt is None else rt.views[v.id],
                            interrupted=lambda: land_all.is_set() or stop(),
                            sinks=(watches[v.id], *dash.sinks_for(v.id)),
                            system_id=v.system_id, start_gate=start.gate(v.id), bus=bus,
                            hold_s=(lambda: v.mission.hover_s if land_all.is_set() and not stop() else 0.0)
                            if policy == "hold" else None,  # Ctrl-C still lands at once
-                           on_summary=lambda s: summaries.__setitem__(v.id, s))
+                           on_summary=lambda s: summaries.__setitem__(v.id, s),
+                           tick_grid=None if rt is None else clock.grid(v.id),
+                           link_tick_offset=0 if rt is None else rt.link_tick_offset(v.id))
         try:
             fly(req, progress=lambda line: say(f"{v.id}: {line}"), slot=slot)
         except GcsError as exc:
             errors[v.id] = str(exc)
-            on_fault(v.id, FlightEvent(clock.now_of(v.id), "error", str(exc)))
+            on_fault(v.id, FlightEvent(_vehicle_now(clock, v.id), "error", str(exc)))
         except Exception as exc:  # one vehicle's bug: recorded, and the others are not left without a clock
             errors[v.id] = f"{type(exc).__name__}: {exc}"
-            on_fault(v.id, FlightEvent(clock.now_of(v.id), "error", errors[v.id]))
+            on_fault(v.id, FlightEvent(_vehicle_now(clock, v.id), "error", errors[v.id]))
         finally:
             clock.leave(v.id)
 
     where = f", telemetry on {bus.listen[0]}" if bus is not None and bus.listen else ""
-    progress(f"flying fleet {fleet.name!r}: {len(ids)} vehicles in lockstep, on a vehicle's fault: {policy}, "
+    how = "in lockstep" if rt is None else f"in real time at {fleet.vehicles[0].mission.rate_hz:g} Hz on one clock"
+    progress(f"flying fleet {fleet.name!r}: {len(ids)} vehicles {how}, on a vehicle's fault: {policy}, "
              f"record in {folder}{where}")
+
+    closed_boards: list[bool] = []
+
+    def record() -> dict[str, Any]:
+        have = dict(summaries)
+        for v in ids:  # a flight still running (a second Ctrl-C): its last once-a-second checkpoint
+            if v not in have:
+                with contextlib.suppress(OSError, ValueError):
+                    have[v] = json.loads((folders[v] / "summary.json").read_text())
+        doc = fleet_summary(fleet, res, ids, have, errors, faults, watches, folders, policy,
+                            time.monotonic() - wall0, clock.waits if rt is None else 0)
+        doc["shared_start_vehicle_time_s"] = start.start_s if rt is None else None
+        if rt is not None:
+            rt.add_to(doc, have)
+        doc["plan"] = fleet_to_dict(res, {v.id: f"{v.id}/plan.json" if v.id in ids else None  # None: another part's
+                                          for v in fleet.vehicles})
+        if part is not None:  # docs/fleet-coordination.md, "Records"
+            doc["coordination"] = part.record(start.start_s)
+            part.fill_pairs(doc)
+        if dash.boards and not closed_boards:  # each vehicle's verdict into the recordings, which then close
+            closed_boards.append(True)
+            doc["telemetry"] = {"dashboards": {k: dataclasses.asdict(st) for k, st in
+                                               _board_stats(dash.finish(doc)).items()}}
+        tmp = folder / "fleet.json.tmp"
+        tmp.write_text(json.dumps(doc, indent=1, default=str) + "\n")
+        tmp.replace(folder / "fleet.json")
+        make_files_private(folder)
+        return doc
+
+    written = False
     try:
-        _fly_all(ids, run if part is None else part.wrap_run(run))  # a part's Ctrl-C is told to the other parts
+        with contextlib.ExitStack() as stack:
+            if rt is not None:
+                stack.enter_context(rt.tuned())
+            _fly_all(ids, run if part is None else part.wrap_run(run))  # a part's Ctrl-C is told to the others
+        if part is not None:
+            part.finish(watches)  # its tracks out, the other parts' in (cross-part separation)
+        fleet_doc = record()
+        written = True
     finally:
         dash.close_bus()
         if part is not None:
-            part.finish(watches)  # its tracks out, the other parts' in (cross-part separation)
+            part.finish()  # later aborts no longer reach the flight (after an error too)
         if bus is not None:
             bus.close()
-    fleet_doc = fleet_summary(fleet, res, ids, summaries, errors, faults, watches, folders, policy,
-                              time.monotonic() - wall0, clock.waits)
-    fleet_doc["shared_start_vehicle_time_s"] = start.start_s
-    fleet_doc["plan"] = fleet_to_dict(res, {v.id: f"{v.id}/plan.json" if v.id in ids else None  # None: another part's
-                                            for v in fleet.vehicles})
-    if part is not None:  # docs/fleet-coordination.md, "Records"
-        fleet_doc["coordination"] = part.record(start.start_s)
-        part.fill_pairs(fleet_doc)
-    if dash.boards:
-        fleet_doc["telemetry"] = {"dashboards": {k: dataclasses.asdict(st) for k, st in
-                                                 _board_stats(dash.finish(fleet_doc)).items()}}
-    tmp = folder / "fleet.json.tmp"
-    tmp.write_text(json.dumps(fleet_doc, indent=1, default=str) + "\n")
-    tmp.replace(folder / "fleet.json")
-    make_files_private(folder)
+        if not written:  # a second Ctrl-C (or a bug) still leaves fleet.json, with what each vehicle recorded
+            record()
     closest = min(fleet_doc["pairs"], key=lambda p: p["certified_min_scaled"], default=None)
     note = (f"; closest pair {closest['a']}-{closest['b']}: certified {closest['certified_min_scaled']:.3f}, "
             f"measured {_fmt(closest['measured_estimate']['scaled'])} (scaled, >= 1 separated)") if closest else ""
@@ -278,6 +319,12 @@ def _open_dashboards(request: FlyRequest, fleet: Any, res: Any, folder: Path, bu
 def _board_stats(stats: dict[str, Any]) -> dict[str, Any]:
     """{target/vehicle: SinkStats} of every fleet recording, flattened."""
     return {f"{target}/{k}": st for target, per in stats.items() for k, st in per.items()}
+
+
+def _vehicle_now(clock: Any, vid: str) -> float:
+    """A vehicle's time for its fault event: its lockstep (vehicle) time, or in real time the fleet clock's
+    seconds since it began."""
+    return clock.now_of(vid) if isinstance(clock, FleetClock) else clock.now() - clock.t0_s
 
 
 def _fly_all(ids: list[str], run: Callable[[int, Callable[[], bool]], None]) -> None:
@@ -359,6 +406,7 @@ def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dic
             "iae": s.get("iae") if s else None, "iae_truth": s.get("iae_truth") if s else None,
             "estimate_wait_ticks": s.get("estimate_wait_ticks") if s else None,
             "asked_to_land_by_policy": bool(faults) and policy != "continue" and faults[0]["vehicle"] != v,
+            "jitter_ms": None, "overruns": None,  # real time only (gcs/runtime/fleet_realtime.py): not measured
         })
     measured = measured_separation(ids, watches, folders, fleet.settings.separation_m)
     planned = measured_separation(ids, watches, folders, fleet.settings.separation_m, planned_only=True)
