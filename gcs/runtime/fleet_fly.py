@@ -125,10 +125,12 @@ def measured_separation(ids: list[str], watches: dict[str, VehicleWatch], folder
     return out
 
 
-def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuning: Any = None) -> int:
+def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuning: Any = None,
+              part: Any = None) -> int:
     """Plan a fleet together and fly every vehicle in lockstep (or, with request.realtime, in real time on one
     wall clock: gcs/runtime/fleet_realtime.py); returns the exit code (0: all completed). tuning: real time
-    only, a RealtimeTuning (None: its defaults)."""
+    only, a RealtimeTuning (None: its defaults). part: this process flies only part.vehicles, coordinated
+    with the other parts (lockstep only; gcs/coordination/part.py)."""
     from gcs.link.fleet_budget import fleet_link_problems
     from gcs.mission.fleet import load_fleet
     from gcs.planning.fleet import plan_fleet
@@ -154,6 +156,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         raise GcsError(f"{fleet.source}: the fleet plan fails its check ({why}); see `gcs plan {request.mission_path}`")
     for v, r in zip(fleet.vehicles, res.results, strict=True):
         _check_tracker(v.mission, r.design)  # a vehicle that cannot fly refuses the fleet before any flies
+    if part is not None:  # every part has the same joint plan and the parts cover the fleet, or nothing flies
+        part.agree(res, progress)
     folder = flight_dir(request, fleet.name)
     bus = _open_bus(request, progress)  # a bad Zenoh config or a port in use fails before the folder exists
     try:
@@ -162,7 +166,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         if bus is not None:
             bus.close()
         raise
-    ids = [v.id for v in fleet.vehicles]
+    ids = [v.id for v in fleet.vehicles if part is None or v.id in part.vehicles]
+    index = {v.id: k for k, v in enumerate(fleet.vehicles)}
     try:
         dash = _open_dashboards(request, fleet, res, folder, bus, progress)  # one recording for every vehicle
     except BaseException:
@@ -174,8 +179,9 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         from gcs.runtime.fleet_realtime import RealtimeFleet
 
         rt = RealtimeFleet(ids, fleet.vehicles[0].mission.rate_hz, tuning)
-    clock: Any = FleetClock(ids) if rt is None else rt.clock
-    start: Any = SharedStart(clock) if rt is None else rt.start
+    remote = part.remote if part is not None else None  # the other parts' clocks (gcs/coordination)
+    clock: Any = FleetClock(ids, remote=remote) if rt is None else rt.clock
+    start: Any = SharedStart(clock, remote=remote) if rt is None else rt.start
     policy = fleet.settings.on_vehicle_fault
     land_all = threading.Event()
     faults: list[dict[str, Any]] = []
@@ -186,6 +192,17 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
             faults.append({"vehicle": vid, "t_s": ev.t_s, "kind": ev.kind, "message": ev.message})
         if policy in ("land_all", "hold"):
             land_all.set()
+        if part is not None:  # every other part applies the same policy
+            part.publish_fault(vid, ev.t_s, ev.kind, ev.message)
+
+    def on_remote_fault(entry: dict[str, Any]) -> None:  # another part's fault, a lost part, or `gcs abort`
+        with lock:
+            faults.append(entry)
+        if policy in ("land_all", "hold") or entry["kind"] == "user":
+            land_all.set()
+
+    if part is not None:
+        part.on_abort(on_remote_fault)
 
     watches = {v: VehicleWatch(v, on_fault) for v in ids}
     summaries: dict[str, dict[str, Any]] = {}
@@ -199,6 +216,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
             progress(line)
 
     def run(i: int, stop: Callable[[], bool]) -> None:
+        i = index[ids[i]]  # the vehicle's place in the fleet (a part flies some of them)
         v = fleet.vehicles[i]
         req = dataclasses.replace(request, mission_path=Path(request.mission_path), out_dir=folders[v.id],
                                   vehicle_id=v.id, seed=request.seed + i, dashboard=None, rrd=False)
@@ -241,7 +259,11 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         doc["shared_start_vehicle_time_s"] = start.start_s if rt is None else None
         if rt is not None:
             rt.add_to(doc, have)
-        doc["plan"] = fleet_to_dict(res, {v: f"{v}/plan.json" for v in ids})
+        doc["plan"] = fleet_to_dict(res, {v.id: f"{v.id}/plan.json" if v.id in ids else None  # None: another part's
+                                          for v in fleet.vehicles})
+        if part is not None:  # docs/fleet-coordination.md, "Records"
+            doc["coordination"] = part.record(start.start_s)
+            part.fill_pairs(doc)
         if dash.boards and not closed_boards:  # each vehicle's verdict into the recordings, which then close
             closed_boards.append(True)
             doc["telemetry"] = {"dashboards": {k: dataclasses.asdict(st) for k, st in
@@ -257,11 +279,15 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         with contextlib.ExitStack() as stack:
             if rt is not None:
                 stack.enter_context(rt.tuned())
-            _fly_all(ids, run)
+            _fly_all(ids, run if part is None else part.wrap_run(run))  # a part's Ctrl-C is told to the others
+        if part is not None:
+            part.finish(watches)  # its tracks out, the other parts' in (cross-part separation)
         fleet_doc = record()
         written = True
     finally:
         dash.close_bus()
+        if part is not None:
+            part.finish()  # later aborts no longer reach the flight (after an error too)
         if bus is not None:
             bus.close()
         if not written:  # a second Ctrl-C (or a bug) still leaves fleet.json, with what each vehicle recorded
@@ -387,6 +413,9 @@ def fleet_summary(fleet: Any, res: Any, ids: list[str], summaries: dict[str, dic
     pairs = []
     for p in res.report.pairs:
         key = (p.a, p.b) if (p.a, p.b) in measured else (p.b, p.a)
+        if key not in measured:  # a vehicle of another ground-station part (gcs/coordination): not measured here
+            none = {"distance_m": None, "scaled": None, "t_vehicle_s": None, "samples": 0}
+            measured[key] = planned[key] = {"estimate": none, "truth": None}
         m, mp = measured[key], planned[key]
         pairs.append({"a": p.a, "b": p.b, "certified_min_scaled": p.certified_min_scaled,
                       "certified_min_distance_m": p.certified_min_distance_m,
