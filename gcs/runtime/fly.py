@@ -36,6 +36,7 @@ from gcs.runtime.link_log import LinkLog
 from gcs.runtime.private_folder import make_files_private, make_private_folder, refuse_key_inside
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
+from gcs.runtime.record_writer import RecordWriter
 from gcs.runtime.verdict import console_line, verdict_sections
 from protocols.loco_room import anchors_arg
 
@@ -131,11 +132,12 @@ def vehicle_frames(stats: dict[str, Any] | None, sys_status: dict[str, int] | No
             **{k: (stats.get(k) if stats is not None else None) for k in keys}, "sys_status": sys_status}
 
 
-def _write_events(folder: Path, runner: FlightRunner | None) -> None:
-    """events.jsonl, rewritten whole (atomic replace): one JSON object per event."""
+def _write_events(folder: Path, runner: FlightRunner | None, events: list[Any] | None = None) -> None:
+    """events.jsonl, rewritten whole (atomic replace): one JSON object per event (``events``: a copy taken
+    earlier, else the runner's)."""
     tmp = folder / "events.jsonl.tmp"
     with tmp.open("w") as f:
-        for ev in (runner.events if runner else []):
+        for ev in (events if events is not None else runner.events if runner else []):
             f.write(json.dumps({"t_s": ev.t_s, "kind": ev.kind, "message": ev.message}) + "\n")
     tmp.replace(folder / "events.jsonl")
 
@@ -199,9 +201,10 @@ def open_sinks(request: FlyRequest, folder: Path, progress: Callable[[str], None
     return attempt(TelemetryConfig(listen=(endpoint,), connect=request.zenoh_connect))
 
 
-def _write_json(path: Path, data: dict[str, Any]) -> None:
+def _write_json(path: Path, data: dict[str, Any] | str) -> None:
+    """data: a dict (written indented), or JSON text already serialised."""
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=str) + "\n")
+    tmp.write_text((data if isinstance(data, str) else json.dumps(data, indent=1, default=str)) + "\n")
     tmp.replace(path)
 
 
@@ -330,6 +333,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
     sig_text = f"signed ({signing.source} key)" if signing is not None else "UNSIGNED"
     progress(f"flying {mission.name!r} over {url} ({'lockstep' if lockstep else 'real time'}, {sig_text}), "
              f"record in {folder}")
+    writer = RecordWriter(f"gcs-record-{request.vehicle_id}")  # the once-a-second record, off the loop's thread
     try:
         link = open_link(url, tlog_path=folder / "flight.tlog", sitl_options=sitl,
                          connect_timeout_s=request.connect_timeout_s, signing=signing)
@@ -338,12 +342,18 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
             link.tlog.use_clock(lambda: unix0_us + clock.now() * 1e6)
 
         def checkpoint(t_s: float) -> None:
+            # Built and serialised here (the state of this tick), written by the record writer's thread.
             snap = Outcome(exit_code=1, reason=f"in flight (record written at flight time {t_s:.2f} s)")
-            _write_json(folder / "summary.json", _summary(
-                flown, url, lockstep, sitl, False, snap, figures, runner, link, result,
-                time.monotonic() - wall_start, folder))
-            _write_events(folder, runner)  # a killed ground station still leaves its events up to here
-            link_log.write(folder)
+            text = json.dumps(_summary(flown, url, lockstep, sitl, False, snap, figures, runner, link, result,
+                                       time.monotonic() - wall_start, folder), default=str)
+            events, links = list(runner.events) if runner else [], list(link_log.samples)
+
+            def write() -> None:
+                _write_json(folder / "summary.json", text)
+                _write_events(folder, None, events)  # a killed ground station still leaves its events up to here
+                link_log.write(folder, links)
+
+            writer.submit(write)
 
         with sigint_flag() as interrupted:
             stop = interrupted if slot is None else (lambda: interrupted() or slot.interrupted())
@@ -361,6 +371,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
         outcome = Outcome(exit_code=130, reason="interrupted twice: motors not confirmed off")
         raise
     finally:
+        writer.close()  # the last checkpoint is on disk before the final record (it can never overwrite it)
         if link is not None:
             link.close()
         sink_stats = {name: dataclasses.asdict(st) for name, st in sinks.close().items()}

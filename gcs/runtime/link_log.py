@@ -28,12 +28,13 @@ class LinkLog:
     def close(self) -> None:
         """Nothing to release."""
 
-    def write(self, folder: Path) -> Path:
-        """FOLDER/links.jsonl, rewritten whole (atomic replace); the LinkSample fields, None as null."""
+    def write(self, folder: Path, samples: list[LinkSample] | None = None) -> Path:
+        """FOLDER/links.jsonl, rewritten whole (atomic replace); the LinkSample fields, None as null.
+        samples: a copy taken earlier (a checkpoint written by another thread), else all kept so far."""
         path = Path(folder) / "links.jsonl"
         tmp = path.with_name(path.name + ".tmp")
         with tmp.open("w") as f:
-            for x in self.samples:
+            for x in (self.samples if samples is None else samples):
                 f.write(json.dumps(dataclasses.asdict(x)) + "\n")
         tmp.replace(path)
         return path

@@ -28,6 +28,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -81,8 +82,36 @@ def fly(path: Path, out: Path) -> tuple[float, dict, float]:
     return wall, fleet, flown
 
 
+def _pin_emulators(cpu: int, stop: threading.Event) -> None:
+    """Move every child process of this one (the emulators, started by the vehicles' threads), all their
+    threads, to ``cpu``, as they appear (every 20 ms until stop)."""
+    done: set[int] = set()
+    while not stop.wait(0.02):
+        for task in Path("/proc/self/task").iterdir():
+            try:
+                kids = (task / "children").read_text().split()
+            except OSError:
+                continue
+            for pid in map(int, kids):
+                try:
+                    for tid in os.listdir(f"/proc/{pid}/task"):
+                        if (pid, int(tid)) not in done:
+                            os.sched_setaffinity(int(tid), {cpu})
+                            done.add((pid, int(tid)))  # type: ignore[arg-type]
+                except OSError:
+                    continue
+
+
 def child(path: str, out: str, variant: str) -> None:
-    """One real-time fleet flight in this process, with a tuning variant (the CLI has only the default)."""
+    """One real-time fleet flight in this process, with a tuning variant (the CLI has only the default).
+    A variant ending in ``+pinned``: this process (the ground station) on CPU 0, the emulators on CPU 1, as if
+    the vehicles computed on their own processors (real Crazyflies do) rather than on the ground station's."""
+    pinned = variant.endswith("+pinned")
+    variant = variant.removesuffix("+pinned")
+    stop = threading.Event()
+    if pinned:
+        os.sched_setaffinity(0, {0})  # the main thread; the vehicles' threads inherit it
+        threading.Thread(target=_pin_emulators, args=(1, stop), daemon=True).start()
     from gcs.runtime.fleet_fly import fly_fleet
     from gcs.runtime.fleet_realtime import RealtimeTuning
     from gcs.runtime.fly import FlyRequest
@@ -106,7 +135,7 @@ def fly_realtime(path: Path, out: Path, variant: str) -> tuple[dict, float]:
 
 def realtime_table(root: Path, sizes: list[int], variants: list[str], plan_s: float) -> None:
     print("\nreal time (jitter = send lateness against the tick's deadline, ms; per vehicle, then over vehicles)")
-    print("variant   N  done  p50_med  p99_med  p99_worst  max_worst  overruns  start_spread  cpu_gs/s  cpu_emu/s"
+    print("variant      N  done  p50_med  p99_med  p99_worst  max_worst  overruns  start_spread  cpu_gs/s  cpu_emu/s"
           "  load")
     for variant in variants:
         for n in sizes:
@@ -124,7 +153,7 @@ def realtime_table(root: Path, sizes: list[int], variants: list[str], plan_s: fl
             spread = fleet["realtime"]["start"]["spread_ms"]
             done = sum(v["completed"] for v in vs)
             med = statistics.median
-            print(f"{variant:<8} {n:>2} {done:>3}/{n:<2} {med(p50):>7.3f} {med(p99):>8.3f} {max(p99):>10.3f} "
+            print(f"{variant:<11} {n:>2} {done:>3}/{n:<2} {med(p50):>7.3f} {med(p99):>8.3f} {max(p99):>10.3f} "
                   f"{max(mx):>10.2f} {over:>9} {spread if spread is not None else float('nan'):>11.2f}ms "
                   f"{gs:>9.3f} {emu:>10.3f}  {os.getloadavg()[0]:.1f}")
             print(f"{'':<12}p99 per vehicle [ms]: " + " ".join(f"{x:.2f}" for x in p99))
@@ -140,7 +169,8 @@ def main() -> None:
     ap.add_argument("--sizes", default="1,2,4,8,16")
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--mode", choices=("lockstep", "realtime", "both"), default="both")
-    ap.add_argument("--variants", default="new,old", help=f"real-time tunings: {', '.join(VARIANTS)}")
+    ap.add_argument("--variants", default="new,old", help=f"real-time tunings: {', '.join(VARIANTS)}; each may "
+                    "end in +pinned (ground station on CPU 0, emulators on CPU 1)")
     ap.add_argument("--plan-s", type=float, default=10.0, help="each vehicle's plan length [s]")
     args = ap.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
