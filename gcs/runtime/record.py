@@ -32,7 +32,8 @@ def _stats_ms(values: array, scale: float) -> dict[str, float | None]:
     if not values:
         return {"median": None, "p99": None, "max": None}
     a = np.frombuffer(values, dtype=float) * scale
-    return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+    median, p99 = np.percentile(a, (50.0, 99.0))  # one call: half the time of np.median + np.percentile
+    return {"median": float(median), "p99": float(p99), "max": float(a.max())}
 
 
 @dataclass
