@@ -12,11 +12,13 @@ from gcs.telemetry.config import TelemetryConfig
 
 
 def bus_config(zenoh_config: Path | None, connect: list[str] | None, port: int) -> TelemetryConfig:
-    """--zenoh-config FILE, or --connect ENDPOINT..., or the local ground station on 127.0.0.1:port."""
+    """--zenoh-config FILE, or --connect ENDPOINT..., or the local ground station on 127.0.0.1:port.
+    --connect makes a Zenoh client: it hears a ground station's peer directly and through a router; a peer
+    behind a router hears nothing from another peer with gossip scouting off (measured: 0 of 20 samples)."""
     if zenoh_config is not None:
         return TelemetryConfig.from_file(zenoh_config)
     if connect:
-        return TelemetryConfig(listen=(), connect=tuple(connect))
+        return TelemetryConfig.for_router(*connect)
     return TelemetryConfig.loopback_subscriber(port)
 
 
