@@ -246,8 +246,6 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
     progress(f"flying fleet {fleet.name!r}: {len(ids)} vehicles {how}, on a vehicle's fault: {policy}, "
              f"record in {folder}{where}")
 
-    closed_boards: list[bool] = []
-
     def record() -> dict[str, Any]:
         have = dict(summaries)
         for v in ids:  # a flight still running (a second Ctrl-C): its last once-a-second checkpoint
@@ -264,8 +262,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         if part is not None:  # docs/fleet-coordination.md, "Records"
             doc["coordination"] = part.record(start.start_s)
             part.fill_pairs(doc)
-        if dash.boards and not closed_boards:  # each vehicle's verdict into the recordings, which then close
-            closed_boards.append(True)
+        if dash.boards:  # each vehicle's verdict into the recordings, which then close (and leave dash.boards)
             doc["telemetry"] = {"dashboards": {k: dataclasses.asdict(st) for k, st in
                                                _board_stats(dash.finish(doc)).items()}}
         tmp = folder / "fleet.json.tmp"

@@ -18,6 +18,7 @@ from pymavlink import mavutil
 from gcs.errors import MissionError
 from gcs.mission.fleet import parse_fleet
 from gcs.runtime.fleet_clock import FleetClock
+from tests.fleet.fleet_files import fault_fleet
 
 SHORT = Path(__file__).parent / "data" / "fleet-2-short.yaml"
 
@@ -89,18 +90,12 @@ def test_fleet4_measured_separation_is_the_certified_one_less_the_tracking_error
         assert f["pairs"][0]["measured_estimate"]["scaled"] is not None
 
 
-def _fault_fleet(tmp_path: Path, policy: str) -> Path:
-    text = SHORT.read_text().replace("on_vehicle_fault: land_all", f"on_vehicle_fault: {policy}")
-    # b2 is pushed by a constant 0.03 N along x (about 0.95 m/s^2): its tracking error passes 0.3 m
-    text = text.replace("    system_id: 12\n", "    system_id: 12\n    link: {url: 'sitl?force=0.03,0,0'}\n")
-    path = tmp_path / f"fleet-{policy}.yaml"
-    path.write_text(text)
-    return path
+PUSH_N = 0.03  # b2 pushed by 0.03 N along x (about 0.95 m/s^2): its tracking error passes 0.3 m
 
 
 def test_a_vehicle_fault_lands_it_and_land_all_lands_the_others_at_once(tmp_path):
     out = tmp_path / "flight"
-    proc = run_fly(_fault_fleet(tmp_path, "land_all"), out)
+    proc = run_fly(fault_fleet(SHORT, tmp_path, "land_all", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr  # the tracking-error abort's exit code
     f = load(out)
     assert f["on_vehicle_fault"] == "land_all"
@@ -124,7 +119,7 @@ def test_a_vehicle_fault_lands_it_and_land_all_lands_the_others_at_once(tmp_path
 
 def test_continue_lets_the_other_vehicles_finish(tmp_path):
     out = tmp_path / "flight"
-    proc = run_fly(_fault_fleet(tmp_path, "continue"), out)
+    proc = run_fly(fault_fleet(SHORT, tmp_path, "continue", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
     f = load(out)
     a1 = next(v for v in f["vehicles"] if v["id"] == "a1")
@@ -302,7 +297,7 @@ def test_an_emulator_killed_mid_flight_fails_safe_and_the_others_land(tmp_path):
 
 def test_hold_hovers_the_others_in_place_for_hover_s_then_lands_them(tmp_path):
     out = tmp_path / "flight"
-    proc = run_fly(_fault_fleet(tmp_path, "hold"), out)
+    proc = run_fly(fault_fleet(SHORT, tmp_path, "hold", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
     f = load(out)
     a1 = load(out / "a1", "summary.json")

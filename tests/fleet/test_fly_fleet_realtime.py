@@ -27,6 +27,7 @@ from gcs.runtime.fleet_realtime import (
     loop_figures,
     tuned,
 )
+from tests.fleet.fleet_files import fault_fleet
 
 RT = Path(__file__).parent / "data" / "fleet-2-rt.yaml"
 
@@ -41,13 +42,7 @@ def load(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
-def _fault_fleet(tmp_path: Path, policy: str) -> Path:
-    text = RT.read_text().replace("on_vehicle_fault: land_all", f"on_vehicle_fault: {policy}")
-    # b2 is pushed by a constant 0.05 N along x (about 1.6 m/s^2): its tracking error passes 0.3 m early
-    text = text.replace("    system_id: 12\n", "    system_id: 12\n    link: {url: 'sitl?force=0.05,0,0'}\n")
-    path = tmp_path / f"fleet-rt-{policy}.yaml"
-    path.write_text(text)
-    return path
+PUSH_N = 0.05  # b2 pushed by 0.05 N along x (about 1.6 m/s^2): its tracking error passes 0.3 m early
 
 
 def _check_loop_figures(f: dict, out: Path) -> None:
@@ -121,7 +116,7 @@ def test_every_timeline_begins_at_the_shared_fleet_tick_on_its_own_grid(rt2):
 
 def test_a_monitor_trip_in_real_time_lands_that_vehicle_and_land_all_lands_the_other(tmp_path):
     out = tmp_path / "flight"
-    proc = run_fly(_fault_fleet(tmp_path, "land_all"), out)
+    proc = run_fly(fault_fleet(RT, tmp_path, "land_all", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr  # the tracking-error abort's exit code
     f = load(out / "fleet.json")
     assert f["mode"] == "realtime"
@@ -143,7 +138,7 @@ def test_a_monitor_trip_in_real_time_lands_that_vehicle_and_land_all_lands_the_o
 
 def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path):
     out = tmp_path / "flight"
-    proc = run_fly(_fault_fleet(tmp_path, "continue"), out)
+    proc = run_fly(fault_fleet(RT, tmp_path, "continue", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
     f = load(out / "fleet.json")
     a1 = next(v for v in f["vehicles"] if v["id"] == "a1")
@@ -156,7 +151,7 @@ def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path):
 
 def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tmp_path):
     out = tmp_path / "flight"
-    proc = run_fly(_fault_fleet(tmp_path, "hold"), out)
+    proc = run_fly(fault_fleet(RT, tmp_path, "hold", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
     f = load(out / "fleet.json")
     a1 = load(out / "a1" / "summary.json")
