@@ -132,12 +132,11 @@ def vehicle_frames(stats: dict[str, Any] | None, sys_status: dict[str, int] | No
             **{k: (stats.get(k) if stats is not None else None) for k in keys}, "sys_status": sys_status}
 
 
-def _write_events(folder: Path, runner: FlightRunner | None, events: list[Any] | None = None) -> None:
-    """events.jsonl, rewritten whole (atomic replace): one JSON object per event (``events``: a copy taken
-    earlier, else the runner's)."""
+def _write_events(folder: Path, events: list[Any]) -> None:
+    """events.jsonl, rewritten whole (atomic replace): one JSON object per event."""
     tmp = folder / "events.jsonl.tmp"
     with tmp.open("w") as f:
-        for ev in (events if events is not None else runner.events if runner else []):
+        for ev in events:
             f.write(json.dumps({"t_s": ev.t_s, "kind": ev.kind, "message": ev.message}) + "\n")
     tmp.replace(folder / "events.jsonl")
 
@@ -350,7 +349,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
 
             def write() -> None:
                 _write_json(folder / "summary.json", text)
-                _write_events(folder, None, events)  # a killed ground station still leaves its events up to here
+                _write_events(folder, events)  # a killed ground station still leaves its events up to here
                 link_log.write(folder, links)
 
             writer.submit(write)
@@ -372,6 +371,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
         raise
     finally:
         writer.close()  # the last checkpoint is on disk before the final record (it can never overwrite it)
+        if writer.error is not None:
+            progress(f"warning: a once-a-second checkpoint of the record could not be written ({writer.error})")
         if link is not None:
             link.close()
         sink_stats = {name: dataclasses.asdict(st) for name, st in sinks.close().items()}
@@ -379,7 +380,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
                            result, time.monotonic() - wall_start, folder)
         summary["telemetry"] = {"sinks": sink_stats}
         _write_json(folder / "summary.json", summary)
-        _write_events(folder, runner)
+        _write_events(folder, runner.events if runner else [])
         link_log.write(folder)
         make_files_private(folder)
         if slot is not None:

@@ -29,7 +29,7 @@ class RecordWriter:
         self._closed = False
         self.written = 0  # jobs run
         self.superseded = 0  # jobs replaced by a newer one before they ran
-        self.error: str | None = None  # the last write's failure (the final record, written in front, will say)
+        self.error: str | None = None  # the last write's failure (gcs fly prints it as a warning at the end)
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
