@@ -133,6 +133,7 @@ class CrazyradioBridge:
         self.wall = wall
         host, port = listen_spec(options.listen)
         self.transport = UdpIn(host, port)
+        self.transport.settled = True  # the peer is only ever the paired sender (settle_peer), even mid-batch
         self.stats = BridgeStats()
         self.stop = False
         self._tx_lock = threading.Lock()  # log callbacks (cflib's thread) and the main loop both send

@@ -184,6 +184,8 @@ class MavlinkLink:
         self.signing_state = signing
         if signing is not None:  # sign everything we send; refuse unsigned / badly signed / replayed input
             signing.attach(self._tx, self._rx)
+            if isinstance(transport, UdpIn):
+                transport.settled = True  # udpin: only an authenticated sender becomes the peer (settle_peer)
         self.stats = LinkStats()
         self.timesync = TimesyncEstimator()
         self.timesync_period_s = timesync_period_s

@@ -209,18 +209,23 @@ class UdpIn(_UdpBase):
         self.peer: tuple | None = None
         self.dropped_no_peer = 0
         self._trusted_peer: tuple | None = None
+        self._last_sender: tuple | None = None
+        # True (with signing): a sender becomes the peer only through settle_peer, never on arrival, so a
+        # send from another thread (the bridge's telemetry) cannot go to an unauthenticated sender meanwhile
+        self.settled = False
 
     def _on_datagram(self, addr: tuple) -> None:
-        self.peer = addr
+        self._last_sender = addr
+        if not self.settled:
+            self.peer = addr
 
     def settle_peer(self, authenticated: bool) -> None:
-        """After a batch, with signing: the last sender stays the peer only if its datagram carried a good
-        signature; otherwise replies go back to the last sender that did (or nowhere), so an unsigned
-        sender can neither take the link nor divert what we send."""
+        """After a batch, with signing: the last sender becomes (or stays) the peer only if its datagram
+        carried a good signature; otherwise replies go back to the last sender that did (or nowhere), so an
+        unsigned sender can neither take the link nor divert what we send."""
         if authenticated:
-            self._trusted_peer = self.peer
-        else:
-            self.peer = self._trusted_peer
+            self._trusted_peer = self._last_sender
+        self.peer = self._trusted_peer
 
     def send(self, data: bytes) -> None:
         """Send to the last sender; dropped (and counted) while nobody has sent anything yet."""
