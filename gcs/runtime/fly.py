@@ -32,11 +32,11 @@ from gcs.planning import plan_mission
 from gcs.planning.plan_file import write_plan
 from gcs.runtime.clock import Clock, LockstepClock, WallClock
 from gcs.runtime.flight import FlightOptions, FlightRunner, Outcome
-from gcs.runtime.link_log import LinkLog
+from gcs.runtime.link_log import LinkLog, link_line
 from gcs.runtime.private_folder import make_files_private, make_private_folder, refuse_key_inside
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
-from gcs.runtime.record_writer import RecordWriter
+from gcs.runtime.record_writer import JsonLinesTail, RecordWriter
 from gcs.runtime.verdict import console_line, verdict_sections
 from protocols.loco_room import anchors_arg
 
@@ -132,12 +132,17 @@ def vehicle_frames(stats: dict[str, Any] | None, sys_status: dict[str, int] | No
             **{k: (stats.get(k) if stats is not None else None) for k in keys}, "sys_status": sys_status}
 
 
+def event_line(ev: Any) -> str:
+    """One line of events.jsonl (without its newline)."""
+    return json.dumps({"t_s": ev.t_s, "kind": ev.kind, "message": ev.message})
+
+
 def _write_events(folder: Path, events: list[Any]) -> None:
     """events.jsonl, rewritten whole (atomic replace): one JSON object per event."""
     tmp = folder / "events.jsonl.tmp"
     with tmp.open("w") as f:
         for ev in events:
-            f.write(json.dumps({"t_s": ev.t_s, "kind": ev.kind, "message": ev.message}) + "\n")
+            f.write(event_line(ev) + "\n")
     tmp.replace(folder / "events.jsonl")
 
 
@@ -340,17 +345,22 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
             unix0_us = link.clock() * 1e6
             link.tlog.use_clock(lambda: unix0_us + clock.now() * 1e6)
 
+        events_tail = JsonLinesTail(folder / "events.jsonl", event_line)
+        links_tail = JsonLinesTail(folder / "links.jsonl", link_line)
+
         def checkpoint(t_s: float) -> None:
-            # Built and serialised here (the state of this tick), written by the record writer's thread.
+            # Built and serialised here (the state of this tick), written by the record writer's thread; of
+            # events and link samples only the lines new since the last checkpoint are encoded (appended).
             snap = Outcome(exit_code=1, reason=f"in flight (record written at flight time {t_s:.2f} s)")
             text = json.dumps(_summary(flown, url, lockstep, sitl, False, snap, figures, runner, link, result,
                                        time.monotonic() - wall_start, folder), default=str)
-            events, links = list(runner.events) if runner else [], list(link_log.samples)
+            events_tail.take(runner.events if runner else [])
+            links_tail.take(link_log.samples)
 
             def write() -> None:
                 _write_json(folder / "summary.json", text)
-                _write_events(folder, events)  # a killed ground station still leaves its events up to here
-                link_log.write(folder, links)
+                events_tail.flush()  # a killed ground station still leaves its events up to here
+                links_tail.flush()
 
             writer.submit(write)
 

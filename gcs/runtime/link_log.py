@@ -9,6 +9,11 @@ from pathlib import Path
 from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
 
 
+def link_line(sample: LinkSample) -> str:
+    """One line of links.jsonl (without its newline): the LinkSample's fields, None as null."""
+    return json.dumps(dataclasses.asdict(sample))
+
+
 class LinkLog:
     """A sink of the flight loop that keeps only the LinkSamples and writes them, one JSON object a line."""
 
@@ -28,13 +33,13 @@ class LinkLog:
     def close(self) -> None:
         """Nothing to release."""
 
-    def write(self, folder: Path, samples: list[LinkSample] | None = None) -> Path:
-        """FOLDER/links.jsonl, rewritten whole (atomic replace); the LinkSample fields, None as null.
-        samples: a copy taken earlier (a checkpoint written by another thread), else all kept so far."""
+    def write(self, folder: Path) -> Path:
+        """FOLDER/links.jsonl, rewritten whole (atomic replace), a line per sample kept (``link_line``).
+        While flying, the checkpoints append to it instead (gcs/runtime/record_writer.py, JsonLinesTail)."""
         path = Path(folder) / "links.jsonl"
         tmp = path.with_name(path.name + ".tmp")
         with tmp.open("w") as f:
-            for x in (self.samples if samples is None else samples):
-                f.write(json.dumps(dataclasses.asdict(x)) + "\n")
+            for x in self.samples:
+                f.write(link_line(x) + "\n")
         tmp.replace(path)
         return path

@@ -12,12 +12,20 @@ leak into it); a killed ground station still leaves the last checkpoint that rea
 writer falls behind, a newer checkpoint replaces the one still waiting (counted in ``superseded``): only the
 latest state is worth writing. ``close()`` writes what is pending and stops the thread; the flight calls it
 before writing its final record, so a late checkpoint can never overwrite the final summary.
+
+The writer's thread does file I/O only, no Python work to speak of: in a real-time fleet every vehicle's loop
+shares this interpreter's lock with it, and a thread that encodes JSON for a millisecond delays whichever
+loop's tick falls due meanwhile (gcs/runtime/fleet_realtime.py). So events.jsonl and links.jsonl, which only
+grow, are appended to (``JsonLinesTail``): each checkpoint encodes only the lines new since the last one, on
+the loop's thread (a few a second), instead of the writer re-encoding the whole file every second.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
 
 
 class RecordWriter:
@@ -62,3 +70,35 @@ class RecordWriter:
             self._closed = True
             self._cv.notify()
         self._thread.join(timeout_s)
+
+
+class JsonLinesTail:
+    """A JSON-lines file (one object a line) kept up to date while flying by appending the new lines only.
+
+    ``take(items)`` (the loop's thread, at a checkpoint): encodes ``items`` past those taken before (the list
+    only grows) and keeps the text pending. ``flush()`` (the writer's thread): writes what is pending; the
+    first flush starts the file afresh, later ones append. A superseded checkpoint loses nothing: the pending
+    text accumulates until a flush. The flight's final record rewrites the file whole (atomically)."""
+
+    def __init__(self, path: Path, encode: Callable[[Any], str]) -> None:
+        self.path = path
+        self._encode = encode
+        self._taken = 0
+        self._pending: list[str] = []
+        self._started = False
+        self._lock = threading.Lock()
+
+    def take(self, items: Sequence[Any]) -> None:
+        new = items[self._taken:]
+        self._taken += len(new)
+        text = "".join(self._encode(x) + "\n" for x in new)
+        with self._lock:
+            self._pending.append(text)
+
+    def flush(self) -> None:
+        with self._lock:
+            text, self._pending = "".join(self._pending), []
+            mode = "a" if self._started else "w"
+            self._started = True
+        with self.path.open(mode) as f:
+            f.write(text)

@@ -3,11 +3,12 @@ pending before it returns, a failing write is recorded and does not stop the thr
 
 from __future__ import annotations
 
+import json
 import threading
 
 import pytest
 
-from gcs.runtime.record_writer import RecordWriter
+from gcs.runtime.record_writer import JsonLinesTail, RecordWriter
 
 
 def _busy(w: RecordWriter, order: list[int]) -> threading.Event:
@@ -63,3 +64,34 @@ def test_the_first_job_runs_at_once_without_a_newer_one():
     assert ran.wait(10)
     w.close()
     assert (w.written, w.superseded) == (1, 0)
+
+
+def test_a_json_lines_tail_appends_only_new_lines_and_a_superseded_checkpoint_loses_none(tmp_path):
+    path = tmp_path / "events.jsonl"
+    path.write_text('{"stale": "from before"}\n')  # the first flush starts the file afresh
+    tail = JsonLinesTail(path, lambda x: json.dumps({"k": x}))
+    items: list[int] = []
+    tail.take(items)
+    tail.flush()
+    assert path.read_text() == ""  # the file exists from the first checkpoint on, even with nothing in it
+    encoded: list[int] = []
+    tail._encode = lambda x: (encoded.append(x), json.dumps({"k": x}))[1]
+    for chunk in ([1, 2], [3], [], [4, 5, 6]):
+        items += chunk
+        tail.take(items)  # two takes without a flush between them: a checkpoint replaced before it ran
+        if chunk != [3]:
+            tail.flush()
+    assert encoded == [1, 2, 3, 4, 5, 6]  # each item encoded once, however many checkpoints there were
+    assert [json.loads(line)["k"] for line in path.read_text().splitlines()] == [1, 2, 3, 4, 5, 6]
+
+
+def test_the_record_writer_thread_flushes_tails_taken_on_another_thread(tmp_path):
+    tail = JsonLinesTail(tmp_path / "links.jsonl", str)
+    w = RecordWriter()
+    items: list[int] = []
+    for k in range(200):
+        items.append(k)
+        tail.take(items)
+        w.submit(tail.flush)  # most are superseded while one runs: the pending text still all arrives
+    w.close()
+    assert [int(x) for x in (tmp_path / "links.jsonl").read_text().split()] == list(range(200))
