@@ -278,6 +278,8 @@ class MavlinkLink:
             for msg in self._parse(chunk):
                 if self._accept(msg):
                     out.append(msg)
+        if chunks and self.tlog is not None:
+            self.tlog.flush()  # the poll's frames in one write
         if chunks and self.signing_state is not None and isinstance(self.transport, UdpIn):
             # udpin replies to the last sender: with signing, only an authenticated sender becomes the peer
             self.transport.settle_peer(self._rx.signing.goodsig_count > good_before_last)
@@ -337,7 +339,7 @@ class MavlinkLink:
         if raw and raw[0] == MAVLINK1_MAGIC:
             st.mavlink1_frames += 1
         if self.tlog is not None:
-            self.tlog.write(raw, int(self.clock() * 1e6))
+            self.tlog.write(raw, int(self.clock() * 1e6), flush=False)  # poll() flushes its batch
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         last = self._last_seq.get(src)
         seq = msg.get_seq()

@@ -3,7 +3,8 @@
 Each record is an 8-byte big-endian unsigned timestamp (microseconds since the Unix epoch) followed by
 the raw frame bytes, exactly what pymavlink's ``mavlogdump.py`` and MAVProxy read. Every write is
 flushed to the operating system, so the file is complete up to the last frame even if the process
-is killed.
+is killed; the frames read in one poll of the link are flushed together, at the end of the poll (one
+system call for a tick's telemetry instead of one per frame).
 
 The stamps are the link's wall clock, except where ``use_clock`` gives the writer its own: a lockstep
 flight runs faster than real time, so `gcs fly` stamps its frames with the Unix time of the start plus
@@ -44,15 +45,22 @@ class TlogWriter:
         passes (lockstep: the start's Unix time plus the vehicle's time)."""
         self._now_us = now_us
 
-    def write(self, raw_frame: bytes, unix_time_us: int) -> None:
-        """One record: timestamp [us since the Unix epoch] + the frame; flushed at once."""
+    def write(self, raw_frame: bytes, unix_time_us: int, flush: bool = True) -> None:
+        """One record: timestamp [us since the Unix epoch] + the frame; flushed at once unless ``flush`` is
+        False (then the caller calls ``flush()`` when its batch is written)."""
         if self._f.closed:
             return
         if self._now_us is not None:
             unix_time_us = int(self._now_us())
         self._f.write(_TS.pack(max(0, int(unix_time_us))) + bytes(raw_frame))
-        self._f.flush()
+        if flush:
+            self._f.flush()
         self.records += 1
+
+    def flush(self) -> None:
+        """Hand what was written to the operating system."""
+        if not self._f.closed:
+            self._f.flush()
 
     def close(self) -> None:
         """Flush and close (idempotent)."""

@@ -98,3 +98,21 @@ def test_the_tlog_is_complete_when_the_process_is_killed(tmp_path: Path):
         child.stdout.close()
     assert [r.frame for r in read_tlog(path)] == vehicle_frames(50)
     assert _mavlogdump_counts(path)["HEARTBEAT"] == 8
+
+
+def test_every_frame_a_poll_returned_is_on_disk_when_the_poll_returns(tmp_path: Path):
+    """A killed ground station keeps its tlog up to the last poll: the frames received in one poll are
+    written with one flush at its end, the frames sent with one flush each (read back while the link is open)."""
+    path = tmp_path / "flight.tlog"
+    with open_link("sitl", tlog_path=path, sitl_options=SitlOptions(seed=3)) as link:
+        link.wait_heartbeat(5.0)
+        for k in range(1, 6):
+            link.send_attitude_target(encode_attitude_target(0.0, 0.0, 0.0, 0.0, 0), 10 * k)
+            got = []
+            give_up = time.monotonic() + 3
+            while not got and time.monotonic() < give_up:
+                got = link.poll(0.05)
+            assert got
+            on_disk = read_tlog(path)  # the file as the operating system has it, the writer still open
+            assert len(on_disk) == link.stats.frames_in + link.stats.frames_out
+            assert on_disk[-len(got):] and {r.frame for r in on_disk[-len(got):]} == {bytes(m.get_msgbuf()) for m in got}
