@@ -22,6 +22,14 @@ class Clock(Protocol):
         ...
 
 
+def end_turn_of(clock: Clock) -> Callable[[], None]:
+    """The clock's ``end_turn()``, or a no-op. A real-time fleet's clock (gcs/runtime/fleet_realtime.py) lets
+    one vehicle's loop run at a time: a loop holds its turn from its deadline until it blocks (a wait for
+    telemetry, its next sleep_until) or finishes, and calls this then. A loop alone in its interpreter (every
+    other clock) has no turn to give up."""
+    return getattr(clock, "end_turn", None) or (lambda: None)
+
+
 class WallClock:
     """time.monotonic with absolute deadlines: sleep to within spin_s of the deadline, then spin."""
 

@@ -229,6 +229,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
                            if policy == "hold" else None,  # Ctrl-C still lands at once
                            on_summary=lambda s: summaries.__setitem__(v.id, s),
                            tick_grid=None if rt is None else clock.grid(v.id),
+                           read_at_tick=rt is not None and rt.tuning.read_at_tick,
+                           read_ahead_s=0.0 if rt is None else rt.read_ahead_s,
                            link_tick_offset=0 if rt is None else rt.link_tick_offset(v.id))
         try:
             fly(req, progress=lambda line: say(f"{v.id}: {line}"), slot=slot)

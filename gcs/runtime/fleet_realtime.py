@@ -12,6 +12,18 @@ against its own real-time emulator. What couples their loops in time:
   first fleet tick after the last vehicle still flying reported its estimate converged; vehicle i begins
   at its own tick K (``t0 + K * period + phase_i``). The same ``gate(vid)`` interface as the lockstep
   SharedStart (gcs/runtime/fleet_clock.py) and FlightRunner's ``start_gate``.
+- Turns (``turns``, the default): one vehicle's loop runs Python at a time. A loop takes the fleet's turn when
+  it wakes at its deadline and gives it up when it blocks again (its next sleep, a wait for telemetry) or
+  ends: ``RealtimeVehicleClock.sleep_until`` and ``end_turn``. With ``read_at_tick`` (the default) a vehicle
+  reads its link once per tick, at its deadline, in its turn, instead of whenever a datagram arrives.
+  Why: the N loops share one interpreter lock. A thread that wakes needs that lock to run at all, and one
+  that gives it up at a system call (a socket send, a tlog write) must win it back; with N threads folding
+  telemetry as it arrived, a tick's send waited behind other vehicles' parsing at each of its system calls
+  (a convoy), and its jitter was the sum. In turns the loop that holds the turn wins the lock back at once
+  (the others wait on the turn, not for the interpreter), and ticks staggered by period / N do not overlap
+  as long as a tick's work is shorter than period / N. The price of reading at the tick: what arrived
+  between ticks is stamped with the tick's time, so the staleness check and the TIMESYNC round trip
+  (links.jsonl ``rtt_s``) are late by up to one period (10 ms at 100 Hz; docs/fleet-flight.md).
 - ``RealtimeTuning`` and ``tuned``: the interpreter settings the fleet flies with (docs/fleet-flight.md, "Real
   time", says which were chosen by measurement and why), restored afterwards.
 
@@ -41,12 +53,16 @@ class RealtimeTuning:
 
     spin_s: float = 0.0  # busy-wait this close to a deadline (holds the interpreter lock); 0: sleep only
     stagger: bool = True  # vehicle i ticks period * i / N after fleet tick K
+    turns: bool = True  # one vehicle's loop runs at a time, from its deadline until it blocks again
+    read_at_tick: bool = True  # read the link at the deadline (and read_ahead_s before it), not as data arrives
+    read_ahead_s: float = 0.0006  # at most; never more than half the stagger (period / 2N)
     gc_freeze: bool = True  # move everything built before take-off out of the cyclic collector's sight
     gc_threshold0: int | None = 50_000  # the young generation's threshold in flight (None: leave as is)
     switch_interval_s: float | None = None  # sys.setswitchinterval in flight (None: leave as is, 5 ms)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"spin_s": self.spin_s, "stagger": self.stagger, "gc_freeze": self.gc_freeze,
+        return {"spin_s": self.spin_s, "stagger": self.stagger, "turns": self.turns,
+                "read_at_tick": self.read_at_tick, "read_ahead_s": self.read_ahead_s, "gc_freeze": self.gc_freeze,
                 "gc_threshold0": self.gc_threshold0, "switch_interval_s": self.switch_interval_s}
 
 
@@ -75,7 +91,8 @@ class RealtimeFleetClock:
     """The fleet's wall clock: one monotonic source, fleet tick K at t0 + K * period, vehicle phases."""
 
     def __init__(self, ids: Iterable[str], rate_hz: float, monotonic: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep, spin_s: float = 0.0, stagger: bool = True) -> None:
+                 sleep: Callable[[float], None] = time.sleep, spin_s: float = 0.0, stagger: bool = True,
+                 turns: bool = True) -> None:
         order = list(ids)
         if not order:
             raise ValueError("a fleet clock needs at least one vehicle")
@@ -90,6 +107,7 @@ class RealtimeFleetClock:
         self.phase_s = {v: (i * self.period_s / n if stagger else 0.0) for i, v in enumerate(order)}
         self._active = set(order)
         self.lock = threading.Lock()
+        self.turn: threading.Lock | None = threading.Lock() if turns else None  # held by the loop running
 
     def now(self) -> float:
         return self._monotonic()
@@ -129,17 +147,37 @@ class RealtimeFleetClock:
 
 class RealtimeVehicleClock:
     """One vehicle's view (the Clock protocol of gcs/runtime/clock.py): the fleet's monotonic time; it
-    remembers the deadline it last slept to (the tick the runner is on, for the shared start)."""
+    remembers the deadline it last slept to (the tick the runner is on, for the shared start). With turns,
+    ``sleep_until`` gives up this vehicle's turn, sleeps, and takes the turn at the deadline (waiting, if
+    another vehicle's loop still has it); ``end_turn`` gives it up (the runner blocks or ends)."""
 
     def __init__(self, fleet: RealtimeFleetClock, vid: str) -> None:
         self._fleet = fleet
         self.vid = vid
         self.last_deadline_s: float | None = None
+        self.holds_turn = False
+        self.turn_waits = 0  # deadlines at which another vehicle's loop still had the turn
 
     def now(self) -> float:
         return self._fleet.now()
 
+    def end_turn(self) -> None:
+        if self.holds_turn:
+            self.holds_turn = False
+            assert self._fleet.turn is not None
+            self._fleet.turn.release()
+
     def sleep_until(self, deadline_s: float) -> None:
+        self.end_turn()
+        self._sleep_until(deadline_s)
+        turn = self._fleet.turn
+        if turn is not None:
+            if not turn.acquire(blocking=False):
+                self.turn_waits += 1
+                turn.acquire()
+            self.holds_turn = True
+
+    def _sleep_until(self, deadline_s: float) -> None:
         self.last_deadline_s = deadline_s
         f = self._fleet
         remaining = deadline_s - f.now()
@@ -221,9 +259,11 @@ class RealtimeFleet:
                  monotonic: Callable[[], float] = time.monotonic) -> None:
         self.tuning = tuning or RealtimeTuning()
         self.clock = RealtimeFleetClock(ids, rate_hz, monotonic=monotonic, spin_s=self.tuning.spin_s,
-                                        stagger=self.tuning.stagger)
+                                        stagger=self.tuning.stagger, turns=self.tuning.turns)
         self.views = {v: self.clock.view(v) for v in ids}
         self.start = RealtimeSharedStart(self.clock, self.views)
+        # the early read falls in the gap after the previous vehicle's tick, never on it
+        self.read_ahead_s = min(self.tuning.read_ahead_s, self.clock.period_s / (2 * len(ids)))
 
     def link_tick_offset(self, vid: str, link_period_s: float = 1.0) -> int:
         """Vehicle i's once-a-second link sample and record checkpoint (summary.json rewritten: milliseconds
@@ -244,6 +284,7 @@ class RealtimeFleet:
         for v in doc["vehicles"]:
             v["jitter_ms"], v["overruns"] = loop_figures(summaries.get(v["id"]))
             v["tick_phase_ms"] = self.clock.phase_s[v["id"]] * 1e3
+            v["turn_waits"] = self.views[v["id"]].turn_waits if self.tuning.turns else None
         doc["realtime"] = {
             "rate_hz": 1.0 / self.clock.period_s, "tuning": self.tuning.as_dict(), "start": self.start.report(),
             "jitter_note": "jitter = the tick's setpoint send time minus its deadline, on the ground station's "

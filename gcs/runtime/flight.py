@@ -19,7 +19,7 @@ from gcs.control.tracker import AttitudeThrustCommand, Tracker
 from gcs.errors import LinkError
 from gcs.flatness import angle_bound
 from gcs.link.budget import TELEMETRY_STREAMS, budget_problem
-from gcs.runtime.clock import Clock, Deadlines
+from gcs.runtime.clock import Clock, Deadlines, end_turn_of
 from gcs.runtime.estimate_wait import ConvergenceRule, EstimateConvergence
 from gcs.runtime.profile import FlightProfile, Move, move_duration
 from gcs.runtime.record import FlightFigures
@@ -105,6 +105,8 @@ class FlightRunner:
         start_gate: Callable[[float], bool] | None = None,
         hold_s: Callable[[], float] | None = None,
         tick_grid: Callable[[float], float] | None = None,
+        read_at_tick: bool = False,
+        read_ahead_s: float = 0.0,
     ) -> None:
         self.link = link
         self.profile = profile
@@ -139,6 +141,10 @@ class FlightRunner:
         self.start_gate = start_gate  # a fleet's shared start: after the estimate wait, True once all may go
         self.hold_s = hold_s  # a fleet's hold policy: seconds to hover in place when stopped, before landing
         self.tick_grid = tick_grid  # a real-time fleet: the first deadline on this vehicle's grid at or after t
+        # a real-time fleet: read the link once per tick, at the deadline (not as telemetry arrives), in turn
+        self.read_at_tick = read_at_tick
+        self.read_ahead_s = read_ahead_s  # with read_at_tick: also read this long before the deadline
+        self._end_turn = end_turn_of(clock)
         self.scale: ts.ThrustScaleState | None = None
         self.scale_valid_at_s: float | None = None  # flight time the estimate first became valid
         self.scale_range: list[float] = []  # [min, max] of the estimate used while airborne
@@ -163,6 +169,8 @@ class FlightRunner:
 
     # ---- receiving ----------------------------------------------------------------------------
     def _fold(self, timeout_s: float) -> None:
+        if timeout_s > 0:
+            self._end_turn()  # about to block: another vehicle's loop may run meanwhile (a real-time fleet)
         now = self.clock.now()
         for msg in self.link.poll(max(0.0, timeout_s)):
             self.telemetry.update(msg, now)
@@ -200,6 +208,14 @@ class FlightRunner:
             return True
         assert self._deadlines is not None
         deadline = self._deadlines.deadline()
+        if self.read_at_tick:  # what arrived since the last tick, read at this one (docs/fleet-flight.md)
+            early = deadline - self.read_ahead_s
+            if self.read_ahead_s > 0 and self.clock.now() < early:
+                self.clock.sleep_until(early)  # most of it, read before the deadline, in a turn of its own
+                self._fold(0.0)
+            self.clock.sleep_until(deadline)
+            self._fold(0.0)  # and what came in the last read_ahead_s
+            return self.clock.now() - tel.position_rx_s <= self.opt.telemetry_timeout_s
         while True:
             left = deadline - self.clock.now()
             if left <= 0.0008:
@@ -386,6 +402,12 @@ class FlightRunner:
     # ---- the flight ----------------------------------------------------------------------------
     def run(self) -> Outcome:
         """Fly the whole profile; always ends with the motors off (or the link gone)."""
+        try:
+            return self._fly()
+        finally:
+            self._end_turn()  # a real-time fleet: the other vehicles' loops go on without this one
+
+    def _fly(self) -> Outcome:
         prof, opt = self.profile, self.opt
         self.event(prof.t_start_s - opt.unlock_s, "phase", "connect")
         self.link.wait_heartbeat(timeout_s=opt.connect_timeout_s)

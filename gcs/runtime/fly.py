@@ -228,6 +228,8 @@ class VehicleSlot:
     hold_s: Callable[[], float] | None = None  # stopped by the fleet: hover this long before landing
     on_summary: Callable[[dict[str, Any]], None] = lambda _s: None
     tick_grid: Callable[[float], float] | None = None  # real time: the fleet's tick grid (fleet_realtime.py)
+    read_at_tick: bool = False  # real time: read the link at each tick, in the fleet's turns (fleet_realtime.py)
+    read_ahead_s: float = 0.0  # with read_at_tick: read it also this long before each deadline
     link_tick_offset: int = 0  # real time: this vehicle's checkpoints apart from the others' (fleet_realtime.py)
 
 
@@ -371,7 +373,9 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
                                   progress=progress, interrupted=stop, checkpoint=checkpoint,
                                   scale_config=scale_config, start_gate=slot.start_gate if slot else None,
                                   hold_s=slot.hold_s if slot else None,
-                                  tick_grid=slot.tick_grid if slot else None)
+                                  tick_grid=slot.tick_grid if slot else None,
+                                  read_at_tick=slot.read_at_tick if slot else False,
+                                  read_ahead_s=slot.read_ahead_s if slot else 0.0)
             outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")

@@ -1,6 +1,13 @@
 """Fleet flight benchmark (run by hand: python tests/benchmarks/bench_fleet_fly.py [--sizes 1,2,4,8,16] [--repeats 1]
 [--mode lockstep|realtime|both] [--variants new,old,...] [--plan-s 10]).
 
+Variants may end in ``+pinned`` (the ground station on CPU 0, the emulators on CPU 1), ``+fifo`` (the ground
+station's threads SCHED_FIFO priority 10, the emulators reset to normal; needs root or CAP_SYS_NICE) and
+``+niced`` (the emulators' threads at nice 10), written in the order +niced, +fifo, +pinned (e.g.
+``new+fifo+pinned``). Real-time rounds
+are interleaved (each round flies every variant once), and with ``--repeats`` > 1 the medians over the
+rounds are printed at the end.
+
 `gcs fly FLEET.yaml --perfect-sensing --telemetry off` in lockstep for fleets of N vehicles (one emulator
 process each, one runner thread each, one fleet clock), and prints per N: the whole command's wall time
 (planning and emulator start included), the flight seconds flown (the longest vehicle's record, landing
@@ -51,7 +58,11 @@ vehicle: {mass_kg: 0.03166, start: airborne, floor_z_m: -1.0}
 
 VARIANTS = {  # RealtimeTuning keyword arguments (gcs/runtime/fleet_realtime.py)
     "new": {},
-    "old": {"spin_s": 0.0005, "stagger": False, "gc_freeze": False, "gc_threshold0": None},
+    "noturns": {"turns": False, "read_at_tick": False},  # the default before turns: every loop reads on arrival
+    "turnsonly": {"read_at_tick": False},  # turns, but telemetry still read as it arrives (outside the turn)
+    "noreadahead": {"read_ahead_s": 0.0},  # read at the deadline only
+    "old": {"spin_s": 0.0005, "stagger": False, "turns": False, "read_at_tick": False, "gc_freeze": False,
+            "gc_threshold0": None},
     "spin": {"spin_s": 0.0005},
     "nostagger": {"stagger": False},
     "nogc": {"gc_freeze": False, "gc_threshold0": None},
@@ -82,9 +93,9 @@ def fly(path: Path, out: Path) -> tuple[float, dict, float]:
     return wall, fleet, flown
 
 
-def _pin_emulators(cpu: int, stop: threading.Event) -> None:
-    """Move every child process of this one (the emulators, started by the vehicles' threads), all their
-    threads, to ``cpu``, as they appear (every 20 ms until stop)."""
+def _adjust_emulators(adjust, stop: threading.Event) -> None:
+    """Apply ``adjust(tid)`` to every thread of every child process of this one (the emulators, started by the
+    vehicles' threads), as they appear (every 20 ms until stop)."""
     done: set[int] = set()
     while not stop.wait(0.02):
         for task in Path("/proc/self/task").iterdir():
@@ -96,7 +107,7 @@ def _pin_emulators(cpu: int, stop: threading.Event) -> None:
                 try:
                     for tid in os.listdir(f"/proc/{pid}/task"):
                         if (pid, int(tid)) not in done:
-                            os.sched_setaffinity(int(tid), {cpu})
+                            adjust(int(tid))
                             done.add((pid, int(tid)))  # type: ignore[arg-type]
                 except OSError:
                     continue
@@ -105,13 +116,21 @@ def _pin_emulators(cpu: int, stop: threading.Event) -> None:
 def child(path: str, out: str, variant: str) -> None:
     """One real-time fleet flight in this process, with a tuning variant (the CLI has only the default).
     A variant ending in ``+pinned``: this process (the ground station) on CPU 0, the emulators on CPU 1, as if
-    the vehicles computed on their own processors (real Crazyflies do) rather than on the ground station's."""
-    pinned = variant.endswith("+pinned")
-    variant = variant.removesuffix("+pinned")
+    the vehicles computed on their own processors (real Crazyflies do) rather than on the ground station's;
+    ``+fifo`` and ``+niced``: see the module's docstring."""
     stop = threading.Event()
-    if pinned:
+    if variant.endswith("+pinned"):
+        variant = variant.removesuffix("+pinned")
         os.sched_setaffinity(0, {0})  # the main thread; the vehicles' threads inherit it
-        threading.Thread(target=_pin_emulators, args=(1, stop), daemon=True).start()
+        threading.Thread(target=_adjust_emulators, args=(lambda tid: os.sched_setaffinity(tid, {1}), stop),
+                         daemon=True).start()
+    if variant.endswith("+fifo"):
+        variant = variant.removesuffix("+fifo")
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(10))
+    if variant.endswith("+niced"):
+        variant = variant.removesuffix("+niced")
+        threading.Thread(target=_adjust_emulators, args=(lambda tid: os.setpriority(os.PRIO_PROCESS, tid, 10), stop),
+                         daemon=True).start()
     from gcs.runtime.fleet_fly import fly_fleet
     from gcs.runtime.fleet_realtime import RealtimeTuning
     from gcs.runtime.fly import FlyRequest
@@ -133,33 +152,41 @@ def fly_realtime(path: Path, out: Path, variant: str) -> tuple[dict, float]:
     return fleet, flown
 
 
-def realtime_table(root: Path, sizes: list[int], variants: list[str], plan_s: float) -> None:
+def realtime_table(root: Path, sizes: list[int], variants: list[str], plan_s: float, repeats: int = 1) -> None:
+    """One flight per (round, variant, N), the variants interleaved round by round (the machine's state drifts
+    between minutes: side by side is the fair comparison); with repeats > 1, the medians over the rounds."""
     print("\nreal time (jitter = send lateness against the tick's deadline, ms; per vehicle, then over vehicles)")
     print("variant      N  done  p50_med  p99_med  p99_worst  max_worst  overruns  start_spread  cpu_gs/s  cpu_emu/s"
           "  load")
-    for variant in variants:
-        for n in sizes:
-            path = root / f"fleet-{n}.yaml"
-            path.write_text(fleet_text(n, plan_s))
-            fleet, flown = fly_realtime(path, root / f"rt-{variant}-{n}", variant)
-            vs = fleet["vehicles"]
-            p50 = [v["jitter_ms"]["p50"] for v in vs if v["jitter_ms"]["p50"] is not None]
-            p99 = [v["jitter_ms"]["p99"] for v in vs if v["jitter_ms"]["p99"] is not None]
-            mx = [v["jitter_ms"]["max"] for v in vs if v["jitter_ms"]["max"] is not None]
-            over = sum(v["overruns"] or 0 for v in vs)
-            t = fleet["timing"]
-            gs = (t["cpu_ground_station_s"] - t["plan_time_s"]) / flown
-            emu = t["cpu_emulators_s"] / flown
-            spread = fleet["realtime"]["start"]["spread_ms"]
-            done = sum(v["completed"] for v in vs)
-            med = statistics.median
-            print(f"{variant:<11} {n:>2} {done:>3}/{n:<2} {med(p50):>7.3f} {med(p99):>8.3f} {max(p99):>10.3f} "
-                  f"{max(mx):>10.2f} {over:>9} {spread if spread is not None else float('nan'):>11.2f}ms "
-                  f"{gs:>9.3f} {emu:>10.3f}  {os.getloadavg()[0]:.1f}")
-            print(f"{'':<12}p99 per vehicle [ms]: " + " ".join(f"{x:.2f}" for x in p99))
-            why = sorted({v["exit_reason"][:90] for v in vs if not v["completed"]})
-            if why:
-                print(f"{'':<12}not completed: " + "; ".join(why))
+    p99s: dict[tuple[str, int], list[float]] = {}
+    for variant, n in ((v, n) for _ in range(repeats) for v in variants for n in sizes):
+        path = root / f"fleet-{n}.yaml"
+        path.write_text(fleet_text(n, plan_s))
+        out = root / f"rt-{variant}-{n}-{len(p99s.get((variant, n), []))}"
+        fleet, flown = fly_realtime(path, out, variant)
+        vs = fleet["vehicles"]
+        p50 = [v["jitter_ms"]["p50"] for v in vs if v["jitter_ms"]["p50"] is not None]
+        p99 = [v["jitter_ms"]["p99"] for v in vs if v["jitter_ms"]["p99"] is not None]
+        mx = [v["jitter_ms"]["max"] for v in vs if v["jitter_ms"]["max"] is not None]
+        over = sum(v["overruns"] or 0 for v in vs)
+        t = fleet["timing"]
+        gs = (t["cpu_ground_station_s"] - t["plan_time_s"]) / flown
+        emu = t["cpu_emulators_s"] / flown
+        spread = fleet["realtime"]["start"]["spread_ms"]
+        done = sum(v["completed"] for v in vs)
+        med = statistics.median
+        p99s.setdefault((variant, n), []).append(med(p99))
+        print(f"{variant:<11} {n:>2} {done:>3}/{n:<2} {med(p50):>7.3f} {med(p99):>8.3f} {max(p99):>10.3f} "
+              f"{max(mx):>10.2f} {over:>9} {spread if spread is not None else float('nan'):>11.2f}ms "
+              f"{gs:>9.3f} {emu:>10.3f}  {os.getloadavg()[0]:.1f}")
+        print(f"{'':<12}p99 per vehicle [ms]: " + " ".join(f"{x:.2f}" for x in p99))
+        why = sorted({v["exit_reason"][:90] for v in vs if not v["completed"]})
+        if why:
+            print(f"{'':<12}not completed: " + "; ".join(why))
+    if repeats > 1:
+        print(f"\nmedian over {repeats} interleaved rounds of the vehicles' median p99 [ms] (each round's in brackets)")
+        for (variant, n), xs in p99s.items():
+            print(f"{variant:<16} N={n:<3} {statistics.median(xs):7.3f}   [" + " ".join(f"{x:.2f}" for x in xs) + "]")
 
 
 def main() -> None:
@@ -178,7 +205,7 @@ def main() -> None:
           "(other sessions share it)")
     if args.mode == "realtime":
         with tempfile.TemporaryDirectory() as tmp:
-            realtime_table(Path(tmp), sizes, args.variants.split(","), args.plan_s)
+            realtime_table(Path(tmp), sizes, args.variants.split(","), args.plan_s, args.repeats)
         print(f"load average {os.getloadavg()[0]:.1f} at the end")
         return
     print("  N  wall[s]  flown[s]  wall/flight-s  vs N=1  plan[s]  clock_waits  min_sep_scaled  cpu_gs[s]  cpu_emu[s]")
@@ -199,7 +226,7 @@ def main() -> None:
                   f"{min(seps) if seps else float('nan'):>15.2f} {fleet['timing']['cpu_ground_station_s']:>10.2f} "
                   f"{fleet['timing']['cpu_emulators_s']:>11.2f}")
         if args.mode == "both":
-            realtime_table(root, sizes, args.variants.split(","), args.plan_s)
+            realtime_table(root, sizes, args.variants.split(","), args.plan_s, args.repeats)
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 

@@ -21,6 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.runtime.fleet_realtime import (
+    RealtimeFleet,
     RealtimeFleetClock,
     RealtimeSharedStart,
     RealtimeTuning,
@@ -58,6 +59,8 @@ def _check_loop_figures(f: dict, out: Path) -> None:
         assert isinstance(v["overruns"], int)
         assert v["overruns"] >= 0
         assert v["overruns"] == s["loop"]["overruns"]
+        assert isinstance(v["turn_waits"], int) and v["turn_waits"] >= 0  # the default: turns (null without)
+    assert f["realtime"]["tuning"]["turns"] is True and f["realtime"]["tuning"]["read_at_tick"] is True
 
 
 @pytest.fixture(scope="module")
@@ -282,6 +285,7 @@ def test_the_shared_start_opens_every_gate_at_one_fleet_tick_after_the_last_read
         ready_at.setdefault(v, ft.t)
         if gates[v](ft.t):
             opened[v] = k
+        views[v].end_turn()  # the tick's work is done (a runner's next wait gives up the turn)
     assert set(opened) == set(ids)
     K = start.fleet_tick
     assert c.first_tick_after(max(ready_at.values())) == K
@@ -394,3 +398,63 @@ def test_a_late_tick_reads_the_socket_before_judging_the_telemetry_stale(vehicle
     assert fresh is vehicle_sent
     assert runner.telemetry.position_time_ms == (1690 if vehicle_sent else 1000)
     assert link.polls[-1] == 0.0  # the late tick's read does not wait
+
+
+def test_a_vehicle_whose_deadline_comes_while_another_has_the_turn_waits_for_it():
+    ft = FakeTime()
+    c = RealtimeFleetClock(["a", "b"], 100.0, monotonic=ft, sleep=ft.sleep)
+    a, b = c.view("a"), c.view("b")
+    ft.t = 1.0
+    a.sleep_until(0.5)  # past: a takes the turn at once
+    assert a.holds_turn and a.turn_waits == 0
+    done = threading.Event()
+    t = threading.Thread(target=lambda: (b.sleep_until(0.6), done.set()), daemon=True)
+    t.start()
+    give_up = time.monotonic() + 10
+    while b.turn_waits == 0 and time.monotonic() < give_up:
+        time.sleep(0.001)
+    assert b.turn_waits == 1  # b's deadline has passed, but a still runs its tick
+    assert not done.is_set() and not b.holds_turn
+    a.end_turn()
+    assert done.wait(10)
+    assert b.holds_turn and not a.holds_turn
+    b.end_turn()
+    b.end_turn()  # idempotent
+    a.sleep_until(0.7)
+    assert a.holds_turn and a.turn_waits == 0
+
+
+def test_turns_let_one_vehicle_loop_run_at_a_time():
+    """Three loops due at the same instants (no stagger): their ticks' work never overlaps in time."""
+    c = RealtimeFleetClock(["a", "b", "c"], 200.0, stagger=False)
+    spans: list[tuple[float, float, str]] = []
+
+    def loop(vid: str) -> None:
+        view = c.view(vid)
+        for k in range(1, 15):
+            view.sleep_until(c.tick_time(vid, k))
+            t_in = time.monotonic()
+            while time.monotonic() - t_in < 0.0005:  # half a millisecond of the tick's work
+                pass
+            spans.append((t_in, time.monotonic(), vid))
+        view.end_turn()
+
+    threads = [threading.Thread(target=loop, args=(v,), daemon=True) for v in "abc"]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(30)
+    spans.sort()
+    assert len(spans) == 3 * 14
+    assert all(nxt[0] >= prev[1] for prev, nxt in zip(spans, spans[1:]))
+    assert c.turn is not None and not c.turn.locked()
+
+
+@given(n=st.integers(1, 32), rate=st.sampled_from([25.0, 50.0, 100.0, 200.0]))
+@settings(max_examples=60, deadline=None)
+def test_the_early_read_falls_between_the_previous_vehicles_tick_and_this_ones(n, rate):
+    rt = RealtimeFleet([f"v{i}" for i in range(n)], rate)
+    period = 1.0 / rate
+    assert rt.read_ahead_s == pytest.approx(min(RealtimeTuning().read_ahead_s, period / (2 * n)))
+    assert 0 < rt.read_ahead_s <= period / n / 2 + 1e-12  # half the stagger at most: after the previous tick
+    assert rt.tuning.as_dict()["turns"] is True and rt.tuning.as_dict()["read_at_tick"] is True
