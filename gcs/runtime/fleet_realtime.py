@@ -15,7 +15,8 @@ against its own real-time emulator. What couples their loops in time:
 - Turns (``turns``, the default): one vehicle's loop runs Python at a time. A loop takes the fleet's turn when
   it wakes at its deadline and gives it up when it blocks again (its next sleep, a wait for telemetry) or
   ends: ``RealtimeVehicleClock.sleep_until`` and ``end_turn``. With ``read_at_tick`` (the default) a vehicle
-  reads its link once per tick, at its deadline, in its turn, instead of whenever a datagram arrives.
+  reads its link in its turns, ``read_ahead_s`` before its deadline (at most half the stagger, so after the
+  previous vehicle's tick) and at the deadline, instead of whenever a datagram arrives.
   Why: the N loops share one interpreter lock. A thread that wakes needs that lock to run at all, and one
   that gives it up at a system call (a socket send, a tlog write) must win it back; with N threads folding
   telemetry as it arrived, a tick's send waited behind other vehicles' parsing at each of its system calls
