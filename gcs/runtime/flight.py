@@ -704,6 +704,8 @@ class FlightRunner:
                 return self._finish_landing(t, f"failsafe: telemetry lost for about {gap:.2f} s, landed under control",
                                             EXIT_FAILSAFE)
             self._send(0.0, 0.0, state.yaw if state else 0.0, 0.0, t16)
+            if self.opt.lockstep:  # each setpoint steps the vehicle one period: its clock (a fleet's) moves on too
+                self.clock.sleep_until(self.clock.now() + self.period_s)
             self.tick += 1
             if self._deadlines is not None:
                 self._deadlines.next(self.clock.now())

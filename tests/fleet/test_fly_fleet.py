@@ -325,3 +325,53 @@ def test_a_taken_telemetry_port_refuses_the_fleet_before_its_folder_exists(tmp_p
     assert "Traceback" not in proc.stderr
     assert f"tcp/127.0.0.1:{port}): the address is in use" in proc.stderr
     assert not out.exists()
+
+
+def test_a_vehicle_in_its_open_loop_failsafe_keeps_the_fleets_lockstep_clock_moving(tmp_path):
+    """b2's telemetry goes silent mid-flight (SIGUSR1: the emulator still acts on setpoints): b2 descends open
+    loop, one setpoint a step. Each of those steps is a step of the fleet's clock too: b2's tlog (stamped with
+    its lockstep clock) advances 10 ms a setpoint, and a1, landing meanwhile under land_all, is not held up
+    while b2's emulator runs ahead of it (b2's failsafe ticks and a1's landing ticks share the clock)."""
+    import os
+    import re
+    import signal
+
+    from gcs.link.tlog import read_tlog
+    from protocols.mavlink_dialect import new_codec
+
+    out = tmp_path / "flight"
+    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(out),
+                             "--perfect-sensing", "--telemetry", "off"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    pid, lines = None, []
+    assert proc.stdout is not None
+    for line in proc.stdout:  # whole lines: the fleet prints one vehicle's line at a time
+        lines.append(line)
+        m = re.match(r"b2: .* on sitl \(firmware_sim pid (\d+) ", line)
+        if m:
+            pid = int(m.group(1))
+        if pid is not None and re.match(r"b2: \[ *[0-9.]+ s\] phase: track", line):
+            os.kill(pid, signal.SIGUSR1)  # b2 goes silent
+            break
+    rest, err = proc.communicate(timeout=120)
+    assert pid is not None, "".join(lines) + rest + err
+    b2, a1 = load(out / "b2", "summary.json"), load(out / "a1", "summary.json")
+    assert b2["exit_reason"] == "failsafe: telemetry lost", b2["exit_reason"]
+    assert a1["exit_reason"].startswith("interrupted")  # land_all
+    assert a1["landing"]["touchdown_confirmed"] is True
+    codec = new_codec(255, 0)
+    sent = []
+    for r in read_tlog(out / "b2" / "flight.tlog"):
+        if r.msgid == 82:  # SET_ATTITUDE_TARGET
+            sent.append((r.unix_time_us, round(codec.decode(bytearray(r.frame)).thrust, 6)))
+    while sent and sent[-1][1] == 0.0:  # motors off at the end
+        sent.pop()
+    # the failsafe's setpoints: the last run of one constant thrust (just below hover), open loop
+    k = len(sent) - 1
+    while k >= 0 and sent[k][1] == sent[-1][1]:
+        k -= 1
+    fs = [u for u, _ in sent[k + 1:]]
+    assert len(fs) > 50, len(fs)  # a descent of more than half a second
+    steps_ms = np.diff(fs) / 1e3
+    assert np.median(steps_ms) == pytest.approx(10.0, abs=0.5), steps_ms[:20]  # a step of the clock each
+    assert (fs[-1] - fs[0]) / 1e6 == pytest.approx((len(fs) - 1) * 0.01, abs=0.05)
