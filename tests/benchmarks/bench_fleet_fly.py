@@ -1,6 +1,9 @@
 """Fleet flight benchmark (run by hand: python tests/benchmarks/bench_fleet_fly.py [--sizes 1,2,4,8,16] [--repeats 1]
 [--mode lockstep|realtime|both] [--variants new,old,...] [--plan-s 10]).
 
+``--mode realtime --sizes 8 --split 1,2,4 [--repeats 3]``: the 8 vehicles as one fleet, then as 2 and 4
+independent fleets in as many ground-station processes at once (``split_table``).
+
 Variants may end in ``+pinned`` (the ground station on CPU 0, the emulators on CPU 1), ``+fifo`` (the ground
 station's threads SCHED_FIFO priority 10, the emulators reset to normal; needs root or CAP_SYS_NICE) and
 ``+niced`` (the emulators' threads at nice 10), written in the order +niced, +fifo, +pinned (e.g.
@@ -189,6 +192,33 @@ def realtime_table(root: Path, sizes: list[int], variants: list[str], plan_s: fl
             print(f"{variant:<16} N={n:<3} {statistics.median(xs):7.3f}   [" + " ".join(f"{x:.2f}" for x in xs) + "]")
 
 
+def split_table(root: Path, n: int, splits: list[int], repeats: int) -> None:
+    """The same n vehicles as one real-time fleet or split over P ground-station processes flying at once
+    (P independent fleets of n / P, every one `gcs fly FLEET --realtime`, no coordination between them: what
+    a process per group of vehicles would give, the interpreter lock no longer shared), interleaved rounds."""
+    print(f"\n{n} vehicles in P ground-station processes at once (p99 per vehicle: median over all {n} / worst, ms)")
+    got: dict[int, list[float]] = {}
+    for r in range(repeats):
+        for p in splits:
+            procs = []
+            for g in range(p):
+                path = root / f"split-{r}-{p}-{g}.yaml"
+                path.write_text(fleet_text(n // p, 10.0))
+                out = root / f"split-{r}-{p}-{g}"
+                procs.append((subprocess.Popen([sys.executable, "-m", "gcs.cli", "fly", str(path), "--out", str(out),
+                                                "--realtime", "--perfect-sensing", "--telemetry", "off"],
+                                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL), out))
+            p99: list[float] = []
+            for proc, out in procs:
+                proc.wait()
+                p99 += [v["jitter_ms"]["p99"] for v in json.loads((out / "fleet.json").read_text())["vehicles"]
+                        if v["jitter_ms"]["p99"] is not None]
+            got.setdefault(p, []).append(statistics.median(p99))
+            print(f"round {r}  P={p:<2} {statistics.median(p99):7.2f} / {max(p99):6.2f}  load {os.getloadavg()[0]:.1f}")
+    for p, xs in got.items():
+        print(f"P={p:<2} median over rounds {statistics.median(xs):.2f} ms [" + " ".join(f"{x:.2f}" for x in xs) + "]")
+
+
 def main() -> None:
     if len(sys.argv) == 5 and sys.argv[1] == "--child":
         child(*sys.argv[2:])
@@ -199,13 +229,18 @@ def main() -> None:
     ap.add_argument("--variants", default="new,old", help=f"real-time tunings: {', '.join(VARIANTS)}; each may "
                     "end in +pinned (ground station on CPU 0, emulators on CPU 1)")
     ap.add_argument("--plan-s", type=float, default=10.0, help="each vehicle's plan length [s]")
+    ap.add_argument("--split", default=None, help="realtime only: e.g. 1,2,4: the largest size flown as one fleet, "
+                    "then split over 2 and 4 ground-station processes at once (split_table)")
     args = ap.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start "
           "(other sessions share it)")
     if args.mode == "realtime":
         with tempfile.TemporaryDirectory() as tmp:
-            realtime_table(Path(tmp), sizes, args.variants.split(","), args.plan_s, args.repeats)
+            if args.split:
+                split_table(Path(tmp), max(sizes), [int(x) for x in args.split.split(",")], args.repeats)
+            else:
+                realtime_table(Path(tmp), sizes, args.variants.split(","), args.plan_s, args.repeats)
         print(f"load average {os.getloadavg()[0]:.1f} at the end")
         return
     print("  N  wall[s]  flown[s]  wall/flight-s  vs N=1  plan[s]  clock_waits  min_sep_scaled  cpu_gs[s]  cpu_emu[s]")
