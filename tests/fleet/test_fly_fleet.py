@@ -259,12 +259,11 @@ def test_every_vehicle_publishes_under_its_own_id_on_the_fleets_one_bus(tmp_path
         assert s["telemetry"]["sinks"]["zenoh"]["dropped"] == 0
 
 
-def test_an_emulator_killed_mid_flight_fails_safe_and_the_others_land(tmp_path):
+def _signal_b2_on_track(out: Path, sig: int) -> subprocess.Popen:
+    """Fly SHORT; when b2 enters its track phase, send its emulator ``sig``; returns the finished process."""
     import os
     import re
-    import signal
 
-    out = tmp_path / "flight"
     proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(out),
                              "--perfect-sensing", "--telemetry", "off"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -276,10 +275,18 @@ def test_an_emulator_killed_mid_flight_fails_safe_and_the_others_land(tmp_path):
         if m:
             pid = int(m.group(1))
         if pid is not None and re.match(r"b2: \[ *[0-9.]+ s\] phase: track", line):
-            os.kill(pid, signal.SIGKILL)  # b2's vehicle is gone mid-flight
+            os.kill(pid, sig)
             break
     rest, err = proc.communicate(timeout=120)
     assert pid is not None, "".join(lines) + rest + err
+    return proc
+
+
+def test_an_emulator_killed_mid_flight_fails_safe_and_the_others_land(tmp_path):
+    import signal
+
+    out = tmp_path / "flight"
+    proc = _signal_b2_on_track(out, signal.SIGKILL)  # b2's vehicle is gone mid-flight
     f = load(out)
     b2, a1 = load(out / "b2", "summary.json"), load(out / "a1", "summary.json")
     # the sitl link sees its child die and ends b2's flight with a link error (exit 3), as for one vehicle
@@ -329,32 +336,16 @@ def test_a_taken_telemetry_port_refuses_the_fleet_before_its_folder_exists(tmp_p
 
 def test_a_vehicle_in_its_open_loop_failsafe_keeps_the_fleets_lockstep_clock_moving(tmp_path):
     """b2's telemetry goes silent mid-flight (SIGUSR1: the emulator still acts on setpoints): b2 descends open
-    loop, one setpoint a step. Each of those steps is a step of the fleet's clock too: b2's tlog (stamped with
-    its lockstep clock) advances 10 ms a setpoint, and a1, landing meanwhile under land_all, is not held up
-    while b2's emulator runs ahead of it (b2's failsafe ticks and a1's landing ticks share the clock)."""
-    import os
-    import re
+    loop, one setpoint a step. Each of those steps is a step of its view of the fleet's clock too: b2's tlog
+    (stamped with that clock) advances 10 ms a failsafe setpoint (it stood still before, while b2's emulator
+    ran ahead and a1 waited at the barrier); a1, landing meanwhile under land_all, touches down."""
     import signal
 
     from gcs.link.tlog import read_tlog
     from protocols.mavlink_dialect import new_codec
 
     out = tmp_path / "flight"
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "fly", str(SHORT), "--out", str(out),
-                             "--perfect-sensing", "--telemetry", "off"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    pid, lines = None, []
-    assert proc.stdout is not None
-    for line in proc.stdout:  # whole lines: the fleet prints one vehicle's line at a time
-        lines.append(line)
-        m = re.match(r"b2: .* on sitl \(firmware_sim pid (\d+) ", line)
-        if m:
-            pid = int(m.group(1))
-        if pid is not None and re.match(r"b2: \[ *[0-9.]+ s\] phase: track", line):
-            os.kill(pid, signal.SIGUSR1)  # b2 goes silent
-            break
-    rest, err = proc.communicate(timeout=120)
-    assert pid is not None, "".join(lines) + rest + err
+    _signal_b2_on_track(out, signal.SIGUSR1)  # b2 goes silent
     b2, a1 = load(out / "b2", "summary.json"), load(out / "a1", "summary.json")
     assert b2["exit_reason"] == "failsafe: telemetry lost", b2["exit_reason"]
     assert a1["exit_reason"].startswith("interrupted")  # land_all
