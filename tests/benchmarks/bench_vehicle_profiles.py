@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests" / "firmware_sim"))
 
+from fsim_helpers import still_loco_errors  # noqa: E402
 from golden_replay import differences, load  # noqa: E402
 from step_response import roll_step  # noqa: E402
 
@@ -53,16 +54,7 @@ def golden() -> None:
 def still_loco(seeds: int) -> None:
     rms, r95 = [], []
     for seed in range(seeds):
-        v = Vehicle(SimConfig(sensing="loco", start="airborne", start_position_m=(0.4, -0.3, 1.2)),
-                    np.random.default_rng(seed))
-        v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
-        v.step(2000)
-        e = []
-        for _ in range(3000):
-            v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
-            v.step(10)
-            e.append(np.subtract(v.estimate.p_W, v.truth.p_W))
-        n = np.linalg.norm(np.array(e), axis=1)
+        n = still_loco_errors(seed, settle_s=2.0, samples=3000)
         rms.append(math.sqrt((n**2).mean()))
         r95.append(float(np.percentile(n, 95)))
     print(f"Loco still vehicle, 0.15 m ranges, seeds 0-{seeds - 1}: 3D RMS median {100 * np.median(rms):.2f} cm "

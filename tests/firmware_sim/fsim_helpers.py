@@ -34,3 +34,16 @@ def fly(v: Vehicle, sp: FirmwareSetpoint, seconds: float, every_ticks: int = 10)
 def euler_deg(v: Vehicle) -> tuple[float, float, float]:
     """True (roll, legacy pitch, yaw) in deg."""
     return quat_to_firmware_euler_deg(*v.truth.q_wxyz_WB)
+
+
+def still_loco_errors(seed: int, settle_s: float = 2.0, samples: int = 2000) -> np.ndarray:
+    """A still vehicle on Loco (0.15 m ranges) at (0.4, -0.3, 1.2), zero-thrust setpoints at 100 Hz: after
+    settle_s of them, the 3D estimate error |p_estimate - p_truth| [m] at each of `samples` setpoints."""
+    v = make_vehicle(seed, sensing="loco", start="airborne", start_position_m=(0.4, -0.3, 1.2))
+    fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), settle_s)
+    errs = []
+    for _ in range(samples):
+        v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
+        v.step(10)
+        errs.append(np.subtract(v.estimate.p_W, v.truth.p_W))
+    return np.linalg.norm(np.array(errs), axis=1)

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from fsim_helpers import fly, make_vehicle
+from fsim_helpers import fly, make_vehicle, still_loco_errors
 
 from firmware_sim.estimator import MAX_COVARIANCE, NavEkf, process_noise_per_tick
 from firmware_sim.params import EstimatorParams
@@ -59,15 +59,5 @@ def test_vehicle_adds_noise_for_every_tick_it_ran():
 
 def test_still_vehicle_precision_is_the_firmware_cores():
     """Firmware kalman core fed the same IMU and ranges (0.15 m range noise): 3D RMS 5.4 cm. Target: within 10 %."""
-    rms = []
-    for seed in (0, 1, 2):
-        v = make_vehicle(seed, sensing="loco", start="airborne", start_position_m=(0.4, -0.3, 1.2))
-        fly(v, FirmwareSetpoint(0.0, 0.0, 0.0, 0), 2.0)
-        errs = []
-        for _ in range(2000):
-            v.submit_setpoint(FirmwareSetpoint(0.0, 0.0, 0.0, 0))
-            v.step(10)
-            errs.append(np.subtract(v.estimate.p_W, v.truth.p_W))
-        n = np.linalg.norm(np.array(errs), axis=1)
-        rms.append(math.sqrt((n**2).mean()))
+    rms = [math.sqrt((still_loco_errors(seed) ** 2).mean()) for seed in (0, 1, 2)]
     assert abs(float(np.median(rms)) - 0.054) <= 0.1 * 0.054, rms
