@@ -8,6 +8,7 @@ on its own grid, at or after the fleet tick K)."""
 from __future__ import annotations
 
 import gc
+import itertools
 import json
 import math
 import subprocess
@@ -59,8 +60,10 @@ def _check_loop_figures(f: dict, out: Path) -> None:
         assert isinstance(v["overruns"], int)
         assert v["overruns"] >= 0
         assert v["overruns"] == s["loop"]["overruns"]
-        assert isinstance(v["turn_waits"], int) and v["turn_waits"] >= 0  # the default: turns (null without)
-    assert f["realtime"]["tuning"]["turns"] is True and f["realtime"]["tuning"]["read_at_tick"] is True
+        assert isinstance(v["turn_waits"], int)  # the default: turns (null without)
+        assert v["turn_waits"] >= 0
+    assert f["realtime"]["tuning"]["turns"] is True
+    assert f["realtime"]["tuning"]["read_at_tick"] is True
 
 
 @pytest.fixture(scope="module")
@@ -406,7 +409,8 @@ def test_a_vehicle_whose_deadline_comes_while_another_has_the_turn_waits_for_it(
     a, b = c.view("a"), c.view("b")
     ft.t = 1.0
     a.sleep_until(0.5)  # past: a takes the turn at once
-    assert a.holds_turn and a.turn_waits == 0
+    assert a.holds_turn
+    assert a.turn_waits == 0
     done = threading.Event()
     t = threading.Thread(target=lambda: (b.sleep_until(0.6), done.set()), daemon=True)
     t.start()
@@ -414,14 +418,17 @@ def test_a_vehicle_whose_deadline_comes_while_another_has_the_turn_waits_for_it(
     while b.turn_waits == 0 and time.monotonic() < give_up:
         time.sleep(0.001)
     assert b.turn_waits == 1  # b's deadline has passed, but a still runs its tick
-    assert not done.is_set() and not b.holds_turn
+    assert not done.is_set()
+    assert not b.holds_turn
     a.end_turn()
     assert done.wait(10)
-    assert b.holds_turn and not a.holds_turn
+    assert b.holds_turn
+    assert not a.holds_turn
     b.end_turn()
     b.end_turn()  # idempotent
     a.sleep_until(0.7)
-    assert a.holds_turn and a.turn_waits == 0
+    assert a.holds_turn
+    assert a.turn_waits == 0
 
 
 def test_turns_let_one_vehicle_loop_run_at_a_time():
@@ -446,8 +453,9 @@ def test_turns_let_one_vehicle_loop_run_at_a_time():
         t.join(30)
     spans.sort()
     assert len(spans) == 3 * 14
-    assert all(nxt[0] >= prev[1] for prev, nxt in zip(spans, spans[1:]))
-    assert c.turn is not None and not c.turn.locked()
+    assert all(nxt[0] >= prev[1] for prev, nxt in itertools.pairwise(spans))
+    assert c.turn is not None
+    assert not c.turn.locked()
 
 
 @given(n=st.integers(1, 32), rate=st.sampled_from([25.0, 50.0, 100.0, 200.0]))
@@ -457,4 +465,5 @@ def test_the_early_read_falls_between_the_previous_vehicles_tick_and_this_ones(n
     period = 1.0 / rate
     assert rt.read_ahead_s == pytest.approx(min(RealtimeTuning().read_ahead_s, period / (2 * n)))
     assert 0 < rt.read_ahead_s <= period / n / 2 + 1e-12  # half the stagger at most: after the previous tick
-    assert rt.tuning.as_dict()["turns"] is True and rt.tuning.as_dict()["read_at_tick"] is True
+    assert rt.tuning.as_dict()["turns"] is True
+    assert rt.tuning.as_dict()["read_at_tick"] is True

@@ -115,4 +115,5 @@ def test_every_frame_a_poll_returned_is_on_disk_when_the_poll_returns(tmp_path: 
             assert got
             on_disk = read_tlog(path)  # the file as the operating system has it, the writer still open
             assert len(on_disk) == link.stats.frames_in + link.stats.frames_out
-            assert on_disk[-len(got):] and {r.frame for r in on_disk[-len(got):]} == {bytes(m.get_msgbuf()) for m in got}
+            assert len(on_disk) >= len(got)
+            assert {r.frame for r in on_disk[-len(got):]} == {bytes(m.get_msgbuf()) for m in got}
