@@ -157,7 +157,7 @@ class RealtimeVehicleClock:
         self.vid = vid
         self.last_deadline_s: float | None = None
         self.holds_turn = False
-        self.turn_waits = 0  # deadlines at which another vehicle's loop still had the turn
+        self.turn_waits = 0  # wake-ups (deadlines and early reads) at which another loop still had the turn
 
     def now(self) -> float:
         return self._fleet.now()
