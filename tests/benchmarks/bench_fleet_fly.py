@@ -96,10 +96,13 @@ def fly(path: Path, out: Path) -> tuple[float, dict, float]:
     return wall, fleet, flown
 
 
-def _adjust_emulators(adjust, stop: threading.Event) -> None:
+def _adjust_emulators(adjust, stop: threading.Event, settle_s: float = 3.0) -> None:
     """Apply ``adjust(tid)`` to every thread of every child process of this one (the emulators, started by the
-    vehicles' threads), as they appear (every 20 ms until stop)."""
-    done: set[int] = set()
+    vehicles' threads), as they appear: every 20 ms until ``settle_s`` has passed with no new thread after the
+    first was seen (the emulators all start before take-off), so that the scan itself does not run, and take
+    the ground station's CPU, in flight."""
+    done: set[tuple[int, int]] = set()
+    last_new: float | None = None
     while not stop.wait(0.02):
         for task in Path("/proc/self/task").iterdir():
             try:
@@ -111,9 +114,12 @@ def _adjust_emulators(adjust, stop: threading.Event) -> None:
                     for tid in os.listdir(f"/proc/{pid}/task"):
                         if (pid, int(tid)) not in done:
                             adjust(int(tid))
-                            done.add((pid, int(tid)))  # type: ignore[arg-type]
+                            done.add((pid, int(tid)))
+                            last_new = time.monotonic()
                 except OSError:
                     continue
+        if last_new is not None and time.monotonic() - last_new > settle_s:
+            return
 
 
 def child(path: str, out: str, variant: str) -> None:
