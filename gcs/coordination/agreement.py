@@ -33,6 +33,10 @@ def judge(own: Hello, others: Mapping[str, Hello], fleet_ids: Sequence[str]) -> 
             return Verdict("refused", f"part {h.part} (vehicles {_ids(h.vehicles)}) has joint-plan digest "
                                       f"{h.digest[:12]}, this part {own.digest[:12]} ({ver}): the fleet files or "
                                       "the software differ; fly every part from the same fleet file and gcs version")
+    for h in sorted(others.values(), key=lambda h: h.vehicles):
+        if h.mode != own.mode:
+            return Verdict("refused", f"part {h.part} (vehicles {_ids(h.vehicles)}) flies in {h.mode}, this part in "
+                                      f"{own.mode}: start every part with --realtime, or every part without it")
     if own.state == "agreeing":
         flying = sorted(h.part for h in others.values() if h.state in ("flying", "done"))
         if flying:

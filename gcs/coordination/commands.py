@@ -175,9 +175,6 @@ def fly_part(request: Any, args: argparse.Namespace, progress: Callable[[str], N
     if not is_fleet_file(args.mission):
         raise UsageError(f"{args.mission}: --vehicles / --coordinate are for fleet files (docs/mission-file.md, "
                          "'Fleet missions'); drop them for a single mission")
-    if request.realtime:
-        raise UsageError("--realtime: a part of a fleet flies in lockstep only for now (the start instant across "
-                         "machines is built, gcs/coordination/wall_start.py, not yet wired); drop --realtime")
     for given, flag in ((request.dashboard, "--dashboard"), (request.rrd, "--rrd")):
         if given:  # one recording of every part's vehicles is the router's: gcs dashboard --connect ENDPOINT
             raise UsageError(f"{flag}: a part of a fleet has no dashboard of its own; run `gcs dashboard --connect "
@@ -194,7 +191,7 @@ def fly_part(request: Any, args: argparse.Namespace, progress: Callable[[str], N
     except ValueError as exc:
         raise MissionError(f"{fleet.source}: {exc}; rename the fleet to coordinate it") from None
     part = FleetPart(fleet.name, mine, fleet_ids, args.coordinate, timeout_s=args.coordinate_timeout,
-                     gcs_version=gcs_version())
+                     gcs_version=gcs_version(), mode="realtime" if request.realtime else "lockstep")
     with tempfile.TemporaryDirectory(prefix="gcs-part-") as tmp:
         if request.telemetry and request.zenoh_config is None and request.zenoh_listen is None \
                 and not request.zenoh_connect:

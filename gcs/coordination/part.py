@@ -7,7 +7,9 @@
 2. ``agree(res)``: publish this part's hello (vehicles, joint-plan digest, state) about 4 times a second
    and wait until gcs/coordination/agreement.py says go; refused or timed out: CoordinationError, and
    nothing has flown (no emulator started);
-3. flight: ``remote`` (RemoteParts) extends the part's FleetClock and SharedStart across parts; a local
+3. flight: ``remote`` (RemoteParts) extends the part's FleetClock and SharedStart across parts (in lockstep;
+   in real time, ``realtime_start()`` gives the real-time shared start the instant every part starts at, and
+   ``realtime_done()`` says this part's vehicles ended; every part must fly the same ``mode``); a local
    vehicle's fault is published (``publish_fault``); another part's fault, a user's ``gcs abort``, or a
    part whose liveliness token vanished while its vehicles flew reach ``on_abort``;
 4. ``finish()`` then ``close()``; ``record()`` is what fleet.json keeps under "coordination".
@@ -16,6 +18,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import secrets
 import socket
@@ -28,10 +31,12 @@ from gcs.coordination import wire
 from gcs.coordination.agreement import judge
 from gcs.coordination.digest import plan_digest
 from gcs.coordination.remote_clock import RemoteParts
+from gcs.coordination.wall_start import PartsWallStart, WallStart
 from gcs.errors import GcsError
 
 HELLO_PERIOD_S = 0.25
 COORDINATION_VERSION = 1
+START_MARGIN_S = 1.0  # real time: the leader's start instant, this long after every part is ready
 
 
 class CoordinationError(GcsError):
@@ -69,11 +74,15 @@ class FleetPart:
 
     def __init__(self, fleet: str, vehicles: Sequence[str], fleet_ids: Sequence[str], endpoint: str,
                  timeout_s: float = 30.0, gcs_version: str = "unknown",
-                 monotonic: Callable[[], float] = time.monotonic, part_id: str | None = None) -> None:
+                 monotonic: Callable[[], float] = time.monotonic, part_id: str | None = None,
+                 mode: str = "lockstep") -> None:
         self.fleet = wire.check_id(fleet, "fleet name")
         self.vehicles = tuple(vehicles)
         self.fleet_ids = tuple(fleet_ids)
         self.endpoint = endpoint
+        if mode not in wire.MODES:
+            raise ValueError(f"mode {mode!r} is not one of {wire.MODES}")
+        self.mode = mode
         self.timeout_s = timeout_s
         self.gcs_version = gcs_version
         self._mono = monotonic
@@ -92,6 +101,8 @@ class FleetPart:
         self._early_abort: wire.Abort | None = None
         self._pending: list[dict[str, Any]] = []
         self.remote: RemoteParts | None = None
+        self._wall_start: PartsWallStart | None = None  # real time: the start instant across parts
+        self._start_msgs: list[tuple[str, float]] = []  # start messages that came before it existed
         self._tracks: dict[str, dict[str, Any]] = {}  # part -> its vehicles' tracks (gcs/coordination/tracks.py)
         self._tracks_cv = threading.Condition()
         self._local_tracks: dict[str, Any] = {}
@@ -116,6 +127,7 @@ class FleetPart:
                 s.declare_subscriber(wire.key(f, "clock", "*"), self._on_clock),
                 s.declare_subscriber(wire.key(f, "abort"), self._on_abort_frame),
                 s.declare_subscriber(wire.key(f, "tracks", "*"), self._on_tracks),
+                s.declare_subscriber(wire.key(f, "start"), self._on_start),
                 s.liveliness().declare_subscriber(wire.key(f, "alive", "*"), self._on_live, history=True),
                 s.liveliness().declare_token(wire.key(f, "alive", self.part_id)),
             ]
@@ -157,7 +169,7 @@ class FleetPart:
     def _hello(self) -> wire.Hello:
         return wire.Hello(part=self.part_id, vehicles=self.vehicles, digest=self._digest,
                           gcs_version=self.gcs_version, state=self._state, host=socket.gethostname(),
-                          pid=os.getpid())
+                          pid=os.getpid(), mode=self.mode)
 
     def _put_hello(self) -> None:
         if self._digest:
@@ -234,6 +246,20 @@ class FleetPart:
             return
         if c.part != self.part_id and self.remote is not None:
             self.remote.update(c)
+
+    def _on_start(self, sample: Any) -> None:
+        try:
+            origin, t = wire.decode_start(sample.payload.to_bytes())
+        except (wire.WireError, ValueError, TypeError):
+            self.malformed += 1
+            return
+        with self._lock:
+            ws = self._wall_start
+            if ws is None:
+                self._start_msgs.append((origin, t))
+                del self._start_msgs[:-8]  # a flood before the flight keeps only the latest few
+                return
+        ws.start.received(origin, t)
 
     def _on_abort_frame(self, sample: Any) -> None:
         try:
@@ -362,6 +388,34 @@ class FleetPart:
         for entry in pending:
             callback(entry)
 
+    def realtime_start(self, margin_s: float = START_MARGIN_S) -> PartsWallStart:
+        """Real time (after ``agree``): the start instant across parts, for RealtimeSharedStart's ``remote``.
+        The part that flies the fleet's lowest vehicle id picks it (gcs/coordination/wall_start.py)."""
+        if self.remote is None:
+            raise RuntimeError("realtime_start() before agree()")
+
+        def publish(t: float) -> None:
+            try:
+                self._session.put(wire.key(self.fleet, "start"), wire.encode_start(self.part_id, t),
+                                  congestion_control=self._block)
+            except Exception as exc:  # the router is gone: every part sees the tokens vanish instead
+                self.publish_errors.append(f"start: {type(exc).__name__}: {str(exc)[:200]}")
+
+        leader = WallStart.leader_of(list(self.vehicles), list(self.fleet_ids))
+        ws = PartsWallStart(WallStart(leader, publish, margin_s=margin_s), self.remote)
+        with self._lock:
+            self._wall_start = ws
+            early, self._start_msgs = self._start_msgs, []
+        for origin, t in early:
+            ws.start.received(origin, t)
+        return ws
+
+    def realtime_done(self) -> None:
+        """Real time: every vehicle of this part has ended; the others no longer count it as flying, so its
+        process ending (its liveliness token going) is not a lost part. (In lockstep the clock says so.)"""
+        if self.remote is not None:
+            self.remote.local_floor(math.inf, active=False)
+
     def finish(self, watches: dict[str, Any] | None = None, wait_s: float | None = None) -> None:
         """This part's vehicles are done: later aborts and lost parts no longer reach the flight. With
         watches (vehicle id -> VehicleWatch): publish their tracks, then wait up to wait_s for the other
@@ -408,7 +462,8 @@ class FleetPart:
                 "coordination_version": COORDINATION_VERSION, "endpoint": self.endpoint,
                 "part": {"id": self.part_id, "vehicles": list(self.vehicles)}, "digest": self._digest,
                 "gcs_version": self.gcs_version, "parts_seen": list(self.parts_seen),
-                "agreed_after_s": self.agreed_after_s, "shared_start_vehicle_time_s": start_s,
+                "agreed_after_s": self.agreed_after_s, "shared_start_vehicle_time_s": start_s, "mode": self.mode,
+                "realtime_start": self._wall_start.report() if self._wall_start is not None else None,
                 "aborts_received": list(self.aborts_received), "parts_lost": list(self.parts_lost),
                 "malformed_frames": self.malformed, "publish_errors": list(self.publish_errors),
             }

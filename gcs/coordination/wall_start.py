@@ -9,8 +9,12 @@ one machine, zero). A start instant already past (beyond ``late_tolerance_s``, e
 or more than ``max_ahead_s`` ahead is refused (``problem`` says why, and the gate stays shut: the part's
 estimate wait then ends with "the fleet's shared start did not come", landing nothing that never flew).
 
-Not wired into a flight yet (the one-process real-time fleet does not exist on main); tested alone with
-an injected wall clock (tests/coordination/test_wall_start.py).
+``PartsWallStart`` wires it into a real-time part's shared start (gcs/runtime/fleet_realtime.py
+``RealtimeSharedStart(remote=...)``): each part says it is ready on the clock channel (``RemoteParts.local_ready``,
+the UNIX time it became ready), the leader publishes the instant once every other part still flying has said
+so, and every part's fleet tick K is the first at or after the instant converted to its own monotonic clock.
+Tested with an injected wall clock (tests/coordination/test_wall_start.py) and with two real-time parts
+through a router (tests/coordination/test_parts_realtime.py).
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ import math
 import threading
 import time
 from collections.abc import Callable
+from typing import Any
+
+from gcs.coordination.remote_clock import RemoteParts
 
 
 class WallStart:
@@ -85,3 +92,39 @@ class WallStart:
     def gate(self, _vid: str) -> Callable[[float], bool]:
         """A FlightRunner ``start_gate`` (its argument, the vehicle's time, is not used: wall time is)."""
         return lambda _t_s: self.open()
+
+
+class PartsWallStart:
+    """A real-time part's side of the start across parts (the ``remote`` of RealtimeSharedStart): ready once
+    (published on the clock channel), the leader's instant once every other part is ready, and that instant
+    on this process's monotonic clock (``wall`` and ``monotonic`` read back to back)."""
+
+    def __init__(self, start: WallStart, remote: RemoteParts, wall: Callable[[], float] = time.time,
+                 monotonic: Callable[[], float] = time.monotonic) -> None:
+        self.start = start
+        self.remote = remote
+        self._wall = wall
+        self._mono = monotonic
+        self.ready_unix_s: float | None = None
+
+    def local_ready(self) -> None:
+        """Every vehicle of this part is ready (called each tick until the start is fixed)."""
+        if self.ready_unix_s is None:
+            self.ready_unix_s = self._wall()
+            self.remote.local_ready(self.ready_unix_s)
+        if self.start.leader and self.remote.all_ready_before(math.inf):
+            self.start.all_ready()  # once: later calls return the instant already published
+
+    def start_monotonic(self) -> float | None:
+        """The agreed instant on this process's monotonic clock; None until agreed (or after a problem)."""
+        t = self.start.start_at_unix_s
+        if t is None or self.start.problem is not None:
+            return None
+        return t - self._wall() + self._mono()
+
+    def report(self) -> dict[str, Any]:
+        """fleet.json ``realtime.start.parts``."""
+        s = self.start
+        return {"leader": s.leader, "ready_unix_s": self.ready_unix_s, "start_at_unix_s": s.start_at_unix_s,
+                "origin": s.origin, "margin_s": s.margin_s, "problem": s.problem,
+                "ignored": [{"origin": o, "start_at_unix_s": t} for o, t in s.ignored]}

@@ -27,6 +27,7 @@ VERSION = 1
 KEY_ROOT = "flatgcs/fleet/v1"
 ID_RE = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
 STATES = ("agreeing", "agreed", "flying", "done", "refused")
+MODES = ("lockstep", "realtime")
 MAX_PAYLOAD = 16 << 20  # 16 MiB (tracks of 64 vehicles): a larger frame is dropped unread
 
 
@@ -71,6 +72,7 @@ class Hello:
     state: str  # agreeing | agreed | flying | done | refused
     host: str = ""
     pid: int = 0
+    mode: str = "lockstep"  # lockstep | realtime: every part must fly the same (a hello without it: lockstep)
 
 
 @dataclass(frozen=True)
@@ -97,7 +99,8 @@ def _envelope(kind: str, body: dict[str, Any]) -> bytes:
 
 def encode_hello(h: Hello) -> bytes:
     return _envelope("hello", {"part": h.part, "vehicles": list(h.vehicles), "digest": h.digest,
-                               "gcs_version": h.gcs_version, "state": h.state, "host": h.host, "pid": h.pid})
+                               "gcs_version": h.gcs_version, "state": h.state, "host": h.host, "pid": h.pid,
+                               "mode": h.mode})
 
 
 def encode_clock(c: ClockState) -> bytes:
@@ -158,9 +161,12 @@ def decode_hello(payload: bytes) -> Hello:
     part = _field(d, "part", str)
     if not ID_RE.match(part):
         raise WireError(f"hello part {part!r} is not a part id")
+    mode = d.get("mode", "lockstep")
+    if mode not in MODES:
+        raise WireError(f"hello mode {mode!r} is not one of {MODES}")
     return Hello(part=part, vehicles=tuple(vehicles), digest=_field(d, "digest", str),
                  gcs_version=_field(d, "gcs_version", str), state=state, host=str(d.get("host", ""))[:64],
-                 pid=int(d["pid"]) if isinstance(d.get("pid"), int) else 0)
+                 pid=int(d["pid"]) if isinstance(d.get("pid"), int) else 0, mode=mode)
 
 
 def decode_clock(payload: bytes) -> ClockState:

@@ -130,7 +130,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
     """Plan a fleet together and fly every vehicle in lockstep (or, with request.realtime, in real time on one
     wall clock: gcs/runtime/fleet_realtime.py); returns the exit code (0: all completed). tuning: real time
     only, a RealtimeTuning (None: its defaults). part: this process flies only part.vehicles, coordinated
-    with the other parts (lockstep only; gcs/coordination/part.py)."""
+    with the other parts (gcs/coordination/part.py; in real time the parts start at one agreed instant)."""
     from gcs.link.fleet_budget import fleet_link_problems
     from gcs.mission.fleet import load_fleet
     from gcs.planning.fleet import plan_fleet
@@ -178,8 +178,9 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
     if request.realtime:  # one wall clock and tick grid for the fleet, a shared start at one fleet tick
         from gcs.runtime.fleet_realtime import RealtimeFleet
 
-        rt = RealtimeFleet(ids, fleet.vehicles[0].mission.rate_hz, tuning)
-    remote = part.remote if part is not None else None  # the other parts' clocks (gcs/coordination)
+        rt = RealtimeFleet(ids, fleet.vehicles[0].mission.rate_hz, tuning,
+                           remote=part.realtime_start() if part is not None else None)  # the parts' instant
+    remote = part.remote if part is not None else None  # the other parts' clocks (gcs/coordination, lockstep)
     clock: Any = FleetClock(ids, remote=remote) if rt is None else rt.clock
     start: Any = SharedStart(clock, remote=remote) if rt is None else rt.start
     policy = fleet.settings.on_vehicle_fault
@@ -262,7 +263,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         doc["plan"] = fleet_to_dict(res, {v.id: f"{v.id}/plan.json" if v.id in ids else None  # None: another part's
                                           for v in fleet.vehicles})
         if part is not None:  # docs/fleet-coordination.md, "Records"
-            doc["coordination"] = part.record(start.start_s)
+            doc["coordination"] = part.record(start.start_s if rt is None else None)
             part.fill_pairs(doc)
         if dash.boards:  # each vehicle's verdict into the recordings, which then close (and leave dash.boards)
             doc["telemetry"] = {"dashboards": {k: dataclasses.asdict(st) for k, st in
@@ -280,6 +281,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
                 stack.enter_context(rt.tuned())
             _fly_all(ids, run if part is None else part.wrap_run(run))  # a part's Ctrl-C is told to the others
         if part is not None:
+            if rt is not None:
+                part.realtime_done()
             part.finish(watches)  # its tracks out, the other parts' in (cross-part separation)
         fleet_doc = record()
         written = True

@@ -11,7 +11,9 @@ against its own real-time emulator. What couples their loops in time:
 - ``RealtimeSharedStart``: every vehicle's timeline (unlock, then plan t = 0) begins at fleet tick K, the
   first fleet tick after the last vehicle still flying reported its estimate converged; vehicle i begins
   at its own tick K (``t0 + K * period + phase_i``). The same ``gate(vid)`` interface as the lockstep
-  SharedStart (gcs/runtime/fleet_clock.py) and FlightRunner's ``start_gate``.
+  SharedStart (gcs/runtime/fleet_clock.py) and FlightRunner's ``start_gate``. A part of a fleet in several
+  ground-station processes (``remote``, gcs/coordination/wall_start.py) fixes K only once the parts agreed on
+  an instant: the first fleet tick at or after it.
 - Turns (``turns``, the default): one vehicle's loop runs Python at a time. A loop takes the fleet's turn when
   it wakes at its deadline and gives it up when it blocks again (its next sleep, a wait for telemetry) or
   ends: ``RealtimeVehicleClock.sleep_until`` and ``end_turn``. With ``read_at_tick`` (the default) a vehicle
@@ -45,7 +47,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 
 @dataclass(frozen=True)
@@ -189,6 +191,18 @@ class RealtimeVehicleClock:
                 f._sleep(max(0.0, deadline_s - f.now()))
 
 
+class PartsStart(Protocol):
+    """The other ground-station parts' side of a real-time shared start (gcs/coordination/wall_start.py
+    ``PartsWallStart``): this part says when all its vehicles are ready, and learns the instant the parts
+    agreed on, on this process's monotonic clock."""
+
+    def local_ready(self) -> None: ...
+
+    def start_monotonic(self) -> float | None: ...
+
+    def report(self) -> dict[str, Any]: ...
+
+
 class RealtimeSharedStart:
     """Every vehicle's timeline begins at its own tick of one fleet tick K (see the module's docstring).
 
@@ -196,19 +210,40 @@ class RealtimeSharedStart:
     The first call records vid as ready; once every vehicle still flying is ready, K is fixed as the first
     fleet tick after the last one's readiness, and each vehicle's gate opens on its first tick at or after
     its own tick K. Every vehicle's tick K lies after the instant K was fixed (the clock read under the lock),
-    so none can have passed it; a vehicle whose tick K overran (skipped) opens on its next tick."""
+    so none can have passed it; a vehicle whose tick K overran (skipped) opens on its next tick.
 
-    def __init__(self, clock: RealtimeFleetClock, views: dict[str, RealtimeVehicleClock]) -> None:
+    With ``remote`` (this process flies a part of the fleet, gcs/coordination): once every vehicle here is
+    ready the part says so (``remote.local_ready()``, each tick until K is fixed), and K is fixed only when
+    the parts have agreed on a start instant: the first fleet tick at or after it (or after now, if the
+    instant came late). So every part's K lies within one period after the one instant."""
+
+    def __init__(self, clock: RealtimeFleetClock, views: dict[str, RealtimeVehicleClock],
+                 remote: PartsStart | None = None) -> None:
         self._clock = clock
         self._views = views
+        self._remote = remote
         self._ready: dict[str, float] = {}
         self.fleet_tick: int | None = None  # K
+        self.agreed_monotonic_s: float | None = None  # with remote: the parts' instant, on this clock
         self.started: dict[str, dict[str, float]] = {}  # vid -> {"deadline_s", "t_s"} of its first timeline tick
 
     @property
     def start_s(self) -> float | None:
         """Fleet tick K's instant on the wall clock (before the vehicles' phases), None if it never came."""
         return None if self.fleet_tick is None else self._clock.t0_s + self.fleet_tick * self._clock.period_s
+
+    def _fix_tick(self) -> None:
+        """Under the clock's lock, every vehicle still flying ready: fix K (with remote: once agreed)."""
+        c = self._clock
+        earliest = max(c.now(), *(self._ready[v] for v in c._active))
+        if self._remote is not None:
+            self._remote.local_ready()
+            agreed = self._remote.start_monotonic()
+            if agreed is None:
+                return
+            self.agreed_monotonic_s = agreed
+            earliest = max(earliest, agreed - 1e-9)  # a tick exactly on the instant is at or after it
+        self.fleet_tick = c.first_tick_after(earliest)
 
     def gate(self, vid: str) -> Callable[[float], bool]:
         def ready(t_s: float) -> bool:
@@ -217,7 +252,7 @@ class RealtimeSharedStart:
                 self._ready.setdefault(vid, t_s)
                 if self.fleet_tick is None and all(v in self._ready for v in c._active):
                     # the clock read under the lock: no vehicle can be past its tick K while K is chosen
-                    self.fleet_tick = c.first_tick_after(max(c.now(), *(self._ready[v] for v in c._active)))
+                    self._fix_tick()
                 if self.fleet_tick is None:
                     return False
                 deadline = self._views[vid].last_deadline_s
@@ -229,10 +264,18 @@ class RealtimeSharedStart:
         return ready
 
     def report(self) -> dict[str, Any]:
-        """fleet.json's "start": the fleet tick, each vehicle's start against it, and the spreads [ms]."""
+        """fleet.json's "start": the fleet tick, each vehicle's start against it, and the spreads [ms]; with
+        remote, the parts' agreed instant and how long after it fleet tick K fell (in [0, one period) unless
+        the instant came late)."""
         s0 = self.start_s
+        parts = None
+        if self._remote is not None:
+            a = self.agreed_monotonic_s
+            parts = {**self._remote.report(),
+                     "fleet_tick_after_agreed_ms": (s0 - a) * 1e3 if s0 is not None and a is not None else None}
         if s0 is None:
-            return {"fleet_tick": None, "spread_ms": None, "deadline_spread_ms": None, "vehicles": {}}
+            return {"fleet_tick": None, "spread_ms": None, "deadline_spread_ms": None, "vehicles": {},
+                    "parts": parts}
         per = {v: {"deadline_after_start_ms": (x["deadline_s"] - s0) * 1e3,
                    "late_ms": (x["t_s"] - x["deadline_s"]) * 1e3, "t_after_start_ms": (x["t_s"] - s0) * 1e3}
                for v, x in sorted(self.started.items())}
@@ -241,7 +284,7 @@ class RealtimeSharedStart:
         return {"fleet_tick": self.fleet_tick,
                 "spread_ms": (max(t) - min(t)) * 1e3 if t else None,
                 "deadline_spread_ms": (max(d) - min(d)) * 1e3 if d else None,
-                "vehicles": per}
+                "vehicles": per, "parts": parts}
 
 
 def loop_figures(summary: dict[str, Any] | None) -> tuple[dict[str, float | None], int | None]:
@@ -257,12 +300,12 @@ class RealtimeFleet:
     the interpreter tuning, and the figures for fleet.json."""
 
     def __init__(self, ids: list[str], rate_hz: float, tuning: RealtimeTuning | None = None,
-                 monotonic: Callable[[], float] = time.monotonic) -> None:
+                 monotonic: Callable[[], float] = time.monotonic, remote: PartsStart | None = None) -> None:
         self.tuning = tuning or RealtimeTuning()
         self.clock = RealtimeFleetClock(ids, rate_hz, monotonic=monotonic, spin_s=self.tuning.spin_s,
                                         stagger=self.tuning.stagger, turns=self.tuning.turns)
         self.views = {v: self.clock.view(v) for v in ids}
-        self.start = RealtimeSharedStart(self.clock, self.views)
+        self.start = RealtimeSharedStart(self.clock, self.views, remote)  # remote: the other parts
         # the early read falls in the gap after the previous vehicle's tick, never on it
         self.read_ahead_s = min(self.tuning.read_ahead_s, self.clock.period_s / (2 * len(ids)))
 

@@ -38,3 +38,11 @@ def start_part(mission: Path | str, vehicles: str, endpoint: str, out: Path, *ex
 def finish(proc: subprocess.Popen, timeout: float = 120.0) -> tuple[int, str, str]:
     out, err = proc.communicate(timeout=timeout)
     return proc.returncode, out, err
+
+
+def until_tracking(proc: subprocess.Popen, vid: str) -> None:
+    """Read a part's console until its vehicle vid tracks its plan (AssertionError if it never does)."""
+    for line in proc.stdout:
+        if line.startswith(f"{vid}:     track t="):
+            return
+    raise AssertionError(f"{vid} never tracked: {proc.stderr.read()[-1500:]}")

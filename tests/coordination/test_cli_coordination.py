@@ -24,7 +24,6 @@ from tests.processes import ROOT, start_ready, stop
     (["--vehicles", "a1", "--coordinate", "tcp/127.0.0.1:1", "--coordinate-timeout", "0"], 2, "must be > 0 s"),
     (["--vehicles", "a1", "--coordinate", "127.0.0.1:7447"], 1, "not of the form PROTO/HOST:PORT"),
     (["--vehicles", "a1", "--coordinate", "tcp/127.0.0.1:1", "--rrd"], 2, "run `gcs dashboard --connect"),
-    (["--vehicles", "a1", "--coordinate", "tcp/127.0.0.1:1", "--realtime"], 2, "flies in lockstep only for now"),
     (["--vehicles", "a1", "--coordinate", "tcp/127.0.0.1:1"], 1, "cannot reach a Zenoh router there"),
 ])
 def test_part_command_line_errors_are_one_line_with_the_cli_exit_codes(argv, code, needle, capsys, tmp_path):

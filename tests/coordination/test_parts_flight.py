@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.coordination.conftest import SHORT, finish, start_part
+from tests.coordination.conftest import SHORT, finish, start_part, until_tracking
 from tests.processes import ROOT
 
 
@@ -197,9 +197,7 @@ def test_a_vehicle_fault_in_one_part_lands_the_other_part_by_the_fleet_policy(ro
 def test_a_killed_part_counts_as_a_fault_of_its_vehicles_and_the_other_part_lands(router, tmp_path):
     a = start_part(SHORT, "a1", router, tmp_path / "a")
     b = start_part(SHORT, "b2", router, tmp_path / "b")
-    for line in b.stdout:  # b2 is tracking its plan: kill its ground station (its emulator dies with it)
-        if line.startswith("b2:     track t="):
-            break
+    until_tracking(b, "b2")  # b2 is tracking its plan: kill its ground station (its emulator dies with it)
     b.send_signal(signal.SIGKILL)
     b.communicate(timeout=30)
     ca, oa, ea = finish(a)
@@ -215,17 +213,10 @@ def test_a_killed_part_counts_as_a_fault_of_its_vehicles_and_the_other_part_land
     assert not fa["completed"]
 
 
-def _until_tracking(proc: subprocess.Popen, vid: str) -> None:
-    for line in proc.stdout:
-        if line.startswith(f"{vid}:     track t="):
-            return
-    raise AssertionError(f"{vid} never tracked: {proc.stderr.read()[-1500:]}")
-
-
 def test_an_operator_stopping_one_part_lands_the_other_part_by_the_policy(router, tmp_path):
     a = start_part(SHORT, "a1", router, tmp_path / "a")
     b = start_part(SHORT, "b2", router, tmp_path / "b")
-    _until_tracking(b, "b2")
+    until_tracking(b, "b2")
     b.send_signal(signal.SIGINT)  # Ctrl-C: b2 lands, and part a is told
     (ca, oa, ea), (cb, _ob, eb) = finish(a), finish(b)
     assert cb == 130, eb
@@ -250,7 +241,7 @@ def test_a_lost_router_lands_every_part(tmp_path):
                                     f"tcp/127.0.0.1:{free_port()}"])
     a = start_part(SHORT, "a1", endpoint, tmp_path / "a")
     b = start_part(SHORT, "b2", endpoint, tmp_path / "b")
-    _until_tracking(b, "b2")
+    until_tracking(b, "b2")
     router.send_signal(signal.SIGKILL)
     router.wait(10)
     for proc, part, vid, other in ((a, "a", "a1", "b2"), (b, "b", "b2", "a1")):

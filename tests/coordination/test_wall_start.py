@@ -6,7 +6,8 @@ from __future__ import annotations
 import pytest
 
 from gcs.coordination import wire
-from gcs.coordination.wall_start import WallStart
+from gcs.coordination.remote_clock import RemoteParts
+from gcs.coordination.wall_start import PartsWallStart, WallStart
 
 
 class Wall:
@@ -56,3 +57,58 @@ def test_a_start_instant_past_or_too_far_ahead_is_refused_and_the_gate_stays_shu
 def test_a_margin_outside_its_range_is_a_value_error():
     with pytest.raises(ValueError, match="margin_s"):
         WallStart(True, lambda t: None, margin_s=0.0)
+
+
+def test_parts_wall_start_publishes_only_once_every_part_is_ready_and_converts_to_each_monotonic_clock():
+    """Two parts' PartsWallStart over their RemoteParts, clock messages relayed by hand (the real wire
+    encoding), each process with its own monotonic clock (different origins)."""
+    wall = Wall(1_700_000_000.0)
+    mono = {"a": Wall(50.0), "b": Wall(9_000.0)}
+    sent: list[bytes] = []
+    ra, rb = RemoteParts("a-000001", ["b-000002"]), RemoteParts("b-000002", ["a-000001"])
+    lead = PartsWallStart(WallStart(True, lambda t: sent.append(wire.encode_start("a-000001", t)), margin_s=1.0,
+                                    wall=wall), ra, wall=wall, monotonic=mono["a"])
+    other = PartsWallStart(WallStart(False, lambda t: pytest.fail("only the leader publishes"), wall=wall), rb,
+                           wall=wall, monotonic=mono["b"])
+
+    def relay(src: RemoteParts, dst: RemoteParts) -> None:
+        msg = src.next_local(0.0)
+        if msg is not None:
+            dst.update(wire.decode_clock(wire.encode_clock(msg)))
+
+    lead.local_ready()  # the leader is ready, the other part is not yet: nothing published
+    relay(ra, rb)
+    assert sent == []
+    assert lead.start_monotonic() is None
+    lead.local_ready()  # said again the next tick: still once only on the wire
+    assert ra.next_local(0.0) is None
+    wall.t += 0.3
+    for m in mono.values():
+        m.t += 0.3
+    other.local_ready()
+    relay(rb, ra)
+    assert other.ready_unix_s == wall.t
+    lead.local_ready()  # the leader's next tick sees every part ready and publishes wall + margin
+    assert len(sent) == 1
+    origin, t = wire.decode_start(sent[0])
+    assert t == pytest.approx(wall.t + 1.0)
+    other.start.received(origin, t)
+    lead.start.received(origin, t)
+    assert lead.start_monotonic() == pytest.approx(mono["a"].t + 1.0)
+    assert other.start_monotonic() == pytest.approx(mono["b"].t + 1.0)
+    lead.local_ready()
+    assert len(sent) == 1  # once
+    rep = other.report()
+    assert rep["leader"] is False
+    assert rep["start_at_unix_s"] == t
+    assert rep["origin"] == "a-000001"
+    assert rep["problem"] is None
+
+
+def test_a_refused_start_instant_never_gives_a_monotonic_start():
+    wall = Wall(1_700_000_000.0)
+    ws = PartsWallStart(WallStart(False, lambda t: None, wall=wall), RemoteParts("b-000002", ["a-000001"]),
+                        wall=wall, monotonic=Wall(5.0))
+    ws.start.received("a-000001", wall.t - 3.0)
+    assert ws.start_monotonic() is None
+    assert "in the past" in ws.report()["problem"]

@@ -30,6 +30,11 @@ def hello(part: str, vehicles: tuple[str, ...], digest: str = "d" * 64, state: s
 def test_messages_round_trip_and_keys_are_per_fleet_and_part():
     h = Hello("a1-x", ("a1",), "ab" * 32, "0.1.0", "agreed", "host", 42)
     assert wire.decode_hello(wire.encode_hello(h)) == h
+    rt = Hello("a1-x", ("a1",), "ab" * 32, "0.1.0", "agreed", "host", 42, mode="realtime")
+    assert wire.decode_hello(wire.encode_hello(rt)) == rt
+    old = json.loads(wire.encode_hello(h))
+    del old["mode"]  # a hello of a gcs before real-time parts: lockstep
+    assert wire.decode_hello(json.dumps(old).encode()).mode == "lockstep"
     c = wire.ClockState("a1-x", 7, 1.25, 0.51, True)
     assert wire.decode_clock(wire.encode_clock(c)) == c
     ended = wire.decode_clock(wire.encode_clock(wire.ClockState("a1-x", 8, math.inf, None, False)))
@@ -58,6 +63,8 @@ def test_messages_round_trip_and_keys_are_per_fleet_and_part():
                 "digest": "x", "gcs_version": "1", "state": "agreed"}).encode(),
     json.dumps({"schema": "flatgcs-fleet", "version": 1, "kind": "hello", "part": "p", "vehicles": ["a1"],
                 "digest": "x", "gcs_version": "1", "state": "bored"}).encode(),
+    json.dumps({"schema": "flatgcs-fleet", "version": 1, "kind": "hello", "part": "p", "vehicles": ["a1"],
+                "digest": "x", "gcs_version": "1", "state": "agreed", "mode": "warp"}).encode(),
 ])
 def test_malformed_frames_are_wire_errors(payload):
     for decode in (wire.decode_hello, wire.decode_clock, wire.decode_abort, wire.decode_start, decode_tracks):
@@ -109,6 +116,11 @@ def test_a_different_digest_an_overlap_or_a_fleet_in_flight_is_refused_with_what
     v = judge(own, {"p2": hello("p2", ("b2", "c3"), state="refused")}, FLEET)
     assert v.status == "refused"
     assert "p2" in v.why
+    rt = Hello(part="p2", vehicles=("b2", "c3"), digest="d" * 64, gcs_version="0.1.0", state="agreed", mode="realtime")
+    v = judge(own, {"p2": rt}, FLEET)
+    assert v.status == "refused"
+    assert "flies in realtime, this part in lockstep" in v.why
+    assert "--realtime" in v.why
 
 
 @pytest.fixture(scope="module")

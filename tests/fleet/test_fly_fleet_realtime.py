@@ -317,6 +317,87 @@ def test_a_vehicle_that_leaves_no_longer_holds_the_shared_start():
     assert start.report()["vehicles"]["a"]["deadline_after_start_ms"] == pytest.approx(0.0, abs=1e-6)
 
 
+class FakeParts:
+    """The other parts' side of the start (gcs/coordination/wall_start.py PartsWallStart): like the real one,
+    the parts agree only after this part said it was ready (here: ``wait`` calls later), on an instant
+    ``offset`` s after that moment on this clock (negative: it came late)."""
+
+    def __init__(self, now=None, wait: int = 0, offset: float = 0.0) -> None:
+        self.now, self.wait, self.offset = now, wait, offset
+        self.ready_calls = 0
+        self.agreed: float | None = None
+
+    def local_ready(self) -> None:
+        self.ready_calls += 1
+
+    def start_monotonic(self) -> float | None:
+        if self.agreed is None and self.now is not None and self.ready_calls > self.wait:
+            self.agreed = self.now() + self.offset
+        return self.agreed
+
+    def report(self) -> dict:
+        return {"fake": True}
+
+
+@given(n=st.integers(1, 6), wait=st.integers(0, 30), offset=st.floats(-0.05, 0.5), late=st.floats(0.0, 0.009))
+@settings(max_examples=150, deadline=None)
+def test_a_part_starts_at_the_first_fleet_tick_at_or_after_the_agreed_instant(n, wait, offset, late):
+    """The vehicles here become ready at their ticks 3 (each tick late by ``late``); the parts agree ``wait``
+    gate calls after this part first said it was ready, on an instant ``offset`` s from then (possibly already
+    past). K is fixed only then: the first fleet tick at or after the instant, or after now if it came late;
+    fleet.json says how long after the instant K fell."""
+    ft = FakeTime()
+    ids = [f"v{i}" for i in range(n)]
+    c = RealtimeFleetClock(ids, 100.0, monotonic=ft, sleep=ft.sleep)
+    views = {v: c.view(v) for v in ids}
+    parts = FakeParts(ft, wait, offset)
+    start = RealtimeSharedStart(c, views, remote=parts)
+    gates = {v: start.gate(v) for v in ids}
+    opened: dict[str, int] = {}
+    for k in range(3, 200):
+        for v in ids:
+            if v in opened:
+                continue
+            ft.t = c.tick_time(v, k) + late
+            views[v].sleep_until(c.tick_time(v, k))
+            if gates[v](ft.t):
+                opened[v] = k
+            views[v].end_turn()
+        if len(opened) == n:
+            break
+    assert set(opened) == set(ids)
+    assert parts.ready_calls == wait + 1  # said each gate call until the parts agreed, then K was fixed
+    K = start.fleet_tick
+    s0 = start.start_s
+    agreed = parts.agreed
+    assert K is not None
+    assert s0 is not None
+    assert agreed is not None
+    fixed_at = agreed - offset  # the gate call that learnt the instant fixed K
+    assert s0 >= agreed - 1e-9  # never before the parts' instant
+    assert s0 < max(agreed, fixed_at) + c.period_s + 1e-9  # within a period of it (of "now", if it came late)
+    assert all(k == K for k in opened.values())  # no tick skipped here: every gate opens at K
+    rep = start.report()["parts"]
+    assert rep["fake"] is True
+    assert rep["fleet_tick_after_agreed_ms"] == pytest.approx((s0 - agreed) * 1e3)
+
+
+def test_without_the_parts_agreement_no_gate_opens():
+    ft = FakeTime()
+    c = RealtimeFleetClock(["a"], 100.0, monotonic=ft, sleep=ft.sleep)
+    views = {"a": c.view("a")}
+    parts = FakeParts()  # never agrees
+    start = RealtimeSharedStart(c, views, remote=parts)
+    gate = start.gate("a")
+    for k in range(1, 50):
+        views["a"].sleep_until(c.tick_time("a", k))
+        assert not gate(ft.t)
+    assert parts.ready_calls == 49  # said each tick: the leader may be waiting for another part's readiness
+    assert start.fleet_tick is None
+    assert start.report() == {"fleet_tick": None, "spread_ms": None, "deadline_spread_ms": None, "vehicles": {},
+                              "parts": {"fake": True, "fleet_tick_after_agreed_ms": None}}
+
+
 def test_sleep_until_never_returns_before_the_deadline_and_spins_only_when_asked():
     ft = FakeTime()
     sleeps: list[float] = []

@@ -1,0 +1,112 @@
+"""Two real-time ground-station parts of one fleet (`gcs fly FLEET --vehicles IDS --coordinate ENDPOINT
+--realtime`), each with its real-time emulator, through a `gcs router` process on loopback: one start instant
+chosen by the lowest vehicle id's part and every part's first tick within one period of it, a normal end that
+is not a lost part, a killed part that is, and parts of two modes refused before anything flies."""
+
+from __future__ import annotations
+
+import json
+import signal
+from pathlib import Path
+
+import pytest
+
+from tests.coordination.conftest import SHORT, finish, start_part, until_tracking
+
+PERIOD_S = 0.01  # fleet-2-short flies at 100 Hz
+
+
+def load(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def first_deadline_unix_s(f: dict) -> dict[str, float]:
+    """Each vehicle's first timeline deadline of a part, in UNIX time: the parts' instant, then how long after
+    it this part's fleet tick K fell, then the vehicle's own phase after K."""
+    start = f["realtime"]["start"]
+    parts = start["parts"]
+    k_unix = parts["start_at_unix_s"] + parts["fleet_tick_after_agreed_ms"] / 1e3
+    return {v: k_unix + x["deadline_after_start_ms"] / 1e3 for v, x in start["vehicles"].items()}
+
+
+@pytest.fixture(scope="module")
+def rt_parts(router, tmp_path_factory):
+    base = tmp_path_factory.mktemp("rt-parts")
+    a = start_part(SHORT, "a1", router, base / "a", "--realtime")
+    b = start_part(SHORT, "b2", router, base / "b", "--realtime")
+    return finish(a), finish(b), base
+
+
+def test_two_real_time_parts_start_at_one_instant_and_both_complete(rt_parts):
+    (ca, oa, ea), (cb, ob, eb), base = rt_parts
+    assert (ca, cb) == (0, 0), oa[-1500:] + ea + ob[-1500:] + eb
+    fa, fb = load(base / "a" / "fleet.json"), load(base / "b" / "fleet.json")
+    for f, vid in ((fa, "a1"), (fb, "b2")):
+        assert f["mode"] == "realtime"
+        assert f["completed"]
+        assert f["faults"] == []
+        c = f["coordination"]
+        assert c["mode"] == "realtime"
+        assert c["parts_lost"] == []  # the part that ended first said so: its token going is no fault
+        assert c["shared_start_vehicle_time_s"] is None  # lockstep only
+        (v,) = f["vehicles"]
+        assert v["id"] == vid
+        assert v["jitter_ms"]["p99"] is not None
+        assert load(base / ("a" if vid == "a1" else "b") / vid / "summary.json")["landing"]["touchdown_confirmed"]
+    sa, sb = fa["coordination"]["realtime_start"], fb["coordination"]["realtime_start"]
+    assert sa["leader"] is True  # a1 is the fleet's lowest vehicle id
+    assert sb["leader"] is False
+    assert sa["start_at_unix_s"] == sb["start_at_unix_s"]
+    assert sa["origin"] == "self"  # the leader picked it
+    assert sb["origin"] == fa["coordination"]["part"]["id"]
+    assert sa["problem"] is None
+    assert sb["problem"] is None
+    assert sa["start_at_unix_s"] - max(sa["ready_unix_s"], sb["ready_unix_s"]) == pytest.approx(1.0, abs=0.2)
+    for f in (fa, fb):  # each part's fleet tick K: the first at or after the instant
+        after = f["realtime"]["start"]["parts"]["fleet_tick_after_agreed_ms"]
+        assert 0.0 <= after < PERIOD_S * 1e3 + 1e-6
+        assert f["realtime"]["start"]["parts"]["start_at_unix_s"] == sa["start_at_unix_s"]
+
+
+def test_the_parts_first_ticks_fall_within_one_period_across_processes(rt_parts):
+    """The start spread across the two processes, from their records: both first deadlines lie in the period
+    after the one instant (each part's own grid), so at most one period apart (1 ms allowed for reading the
+    wall and monotonic clocks back to back in each process)."""
+    (ca, _oa, ea), (cb, _ob, eb), base = rt_parts
+    assert (ca, cb) == (0, 0), ea + eb
+    da = first_deadline_unix_s(load(base / "a" / "fleet.json"))
+    db = first_deadline_unix_s(load(base / "b" / "fleet.json"))
+    t0 = load(base / "a" / "fleet.json")["coordination"]["realtime_start"]["start_at_unix_s"]
+    for t in (*da.values(), *db.values()):
+        assert t0 - 1e-3 <= t < t0 + PERIOD_S + 1e-3
+    assert abs(da["a1"] - db["b2"]) <= PERIOD_S + 1e-3
+
+
+def test_a_killed_real_time_part_counts_as_a_fault_and_the_other_part_lands(router, tmp_path):
+    a = start_part(SHORT, "a1", router, tmp_path / "a", "--realtime")
+    b = start_part(SHORT, "b2", router, tmp_path / "b", "--realtime")
+    until_tracking(b, "b2")  # b2 is tracking its plan: kill its ground station (its emulator dies with it)
+    b.send_signal(signal.SIGKILL)
+    b.communicate(timeout=30)
+    ca, oa, ea = finish(a)
+    fa = load(tmp_path / "a" / "fleet.json")
+    assert [x["vehicles"] for x in fa["coordination"]["parts_lost"]] == [["b2"]]
+    assert fa["faults"][0]["kind"] == "part_lost"
+    s = load(tmp_path / "a" / "a1" / "summary.json")
+    assert s["exit_reason"].startswith("interrupted")
+    assert s["landing"]["touchdown_confirmed"] is True
+    assert ca == 130, oa[-1500:] + ea
+
+
+def test_parts_of_two_modes_are_refused_and_nothing_flies(router, tmp_path):
+    a = start_part(SHORT, "a1", router, tmp_path / "a", "--realtime")
+    b = start_part(SHORT, "b2", router, tmp_path / "b")
+    (ca, _oa, ea), (cb, _ob, eb) = finish(a), finish(b)
+    assert (ca, cb) == (1, 1), ea + eb
+    for err, mine, theirs in ((ea, "realtime", "lockstep"), (eb, "lockstep", "realtime")):
+        line = err.strip().splitlines()[-1]
+        assert f"flies in {theirs}, this part in {mine}" in line
+        assert "nothing flew" in line
+        assert "Traceback" not in err
+    assert not (tmp_path / "a").exists()
+    assert not (tmp_path / "b").exists()
