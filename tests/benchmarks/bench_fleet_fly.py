@@ -96,30 +96,29 @@ def fly(path: Path, out: Path) -> tuple[float, dict, float]:
     return wall, fleet, flown
 
 
-def _adjust_emulators(adjust, stop: threading.Event, settle_s: float = 3.0) -> None:
-    """Apply ``adjust(tid)`` to every thread of every child process of this one (the emulators, started by the
-    vehicles' threads), as they appear: every 20 ms until ``settle_s`` has passed with no new thread after the
-    first was seen (the emulators all start before take-off), so that the scan itself does not run, and take
-    the ground station's CPU, in flight."""
-    done: set[tuple[int, int]] = set()
-    last_new: float | None = None
-    while not stop.wait(0.02):
+def _adjust_emulators(adjust, stop: threading.Event, expected: int) -> None:
+    """Apply ``adjust(tid)`` to every child process of this one (the emulators, started by the vehicles'
+    threads) as it appears: its main thread first (threads it starts later inherit the CPU affinity and the
+    nice value of the thread that starts them), then every thread it already has. Every 20 ms until
+    ``expected`` emulators were adjusted, so that the scan itself does not run, and take the ground
+    station's CPU, in flight."""
+    done: set[int] = set()
+    while len(done) < expected and not stop.wait(0.02):
         for task in Path("/proc/self/task").iterdir():
             try:
                 kids = (task / "children").read_text().split()
             except OSError:
                 continue
             for pid in map(int, kids):
+                if pid in done:
+                    continue
                 try:
+                    adjust(pid)
                     for tid in os.listdir(f"/proc/{pid}/task"):
-                        if (pid, int(tid)) not in done:
-                            adjust(int(tid))
-                            done.add((pid, int(tid)))
-                            last_new = time.monotonic()
+                        adjust(int(tid))
                 except OSError:
                     continue
-        if last_new is not None and time.monotonic() - last_new > settle_s:
-            return
+                done.add(pid)
 
 
 def child(path: str, out: str, variant: str) -> None:
@@ -128,17 +127,19 @@ def child(path: str, out: str, variant: str) -> None:
     the vehicles computed on their own processors (real Crazyflies do) rather than on the ground station's;
     ``+fifo`` and ``+niced``: see the module's docstring."""
     stop = threading.Event()
+    emulators = Path(path).read_text().count("- {id: ")  # one per vehicle (fleet_text)
     if variant.endswith("+pinned"):
         variant = variant.removesuffix("+pinned")
         os.sched_setaffinity(0, {0})  # the main thread; the vehicles' threads inherit it
-        threading.Thread(target=_adjust_emulators, args=(lambda tid: os.sched_setaffinity(tid, {1}), stop),
-                         daemon=True).start()
+        threading.Thread(target=_adjust_emulators, args=(lambda tid: os.sched_setaffinity(tid, {1}), stop,
+                                                         emulators), daemon=True).start()
     if variant.endswith("+fifo"):
         variant = variant.removesuffix("+fifo")
         os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(10))
     if variant.endswith("+niced"):
         variant = variant.removesuffix("+niced")
-        threading.Thread(target=_adjust_emulators, args=(lambda tid: os.setpriority(os.PRIO_PROCESS, tid, 10), stop),
+        threading.Thread(target=_adjust_emulators,
+                         args=(lambda tid: os.setpriority(os.PRIO_PROCESS, tid, 10), stop, emulators),
                          daemon=True).start()
     from gcs.runtime.fleet_fly import fly_fleet
     from gcs.runtime.fleet_realtime import RealtimeTuning
