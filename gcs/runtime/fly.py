@@ -37,7 +37,7 @@ from gcs.runtime.private_folder import make_files_private, make_private_folder, 
 from gcs.runtime.profile import FlightProfile
 from gcs.runtime.record import SUMMARY_VERSION, FlightFigures, mission_settings
 from gcs.runtime.record_writer import JsonLinesTail, RecordWriter
-from gcs.runtime.verdict import console_line, verdict_sections
+from gcs.runtime.verdict import console_line, loop_warning, verdict_sections
 from protocols.loco_room import anchors_arg
 
 
@@ -400,6 +400,9 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
         if slot is not None:
             slot.on_summary(summary)
     progress(console_line(summary))
+    late = loop_warning(summary)
+    if late:
+        progress(late)
     return int(summary["exit_code"])
 
 

@@ -72,3 +72,28 @@ def console_line(summary: dict[str, Any]) -> str:
     elif landing.get("touchdown_confirmed") is False:
         line += "; touchdown NOT confirmed"
     return line
+
+
+LATE_P99_PERIODS = 0.5  # a real-time loop whose lateness p99 passes half a period is said to be late
+
+
+def loop_warning(summary: dict[str, Any]) -> str | None:
+    """A real-time flight whose loop did not keep its rate (ticks skipped, or a lateness p99 above half a
+    period): one warning line for the terminal, else None. Not a verdict: the mission's limits and the
+    landing decide "completed"; this says the computer was too busy, which a flight over a radio must know."""
+    loop = summary.get("loop") or {}
+    rate = loop.get("rate_hz")
+    if summary.get("mode") != "realtime" or not rate:
+        return None
+    over = loop.get("overruns") or 0
+    j = loop.get("jitter_ms") or {}
+    p99, worst = j.get("p99"), j.get("max")
+    late = p99 is not None and p99 > LATE_P99_PERIODS * 1e3 / rate
+    if not over and not late:
+        return None
+    ticks = summary.get("ticks")
+    share = f" of {ticks + over}" if isinstance(ticks, int) else ""
+    figures = f"lateness p99 {p99:.1f} ms, max {worst:.1f} ms" if p99 is not None and worst is not None else ""
+    return (f"warning: the real-time loop did not keep {rate:g} Hz: {over} tick(s) skipped{share}, {figures}; "
+            "this computer was too busy for the flight: fly fewer vehicles per ground-station process, stop "
+            "other work, or see docs/fleet-flight.md, 'Real time'")

@@ -29,6 +29,7 @@ from gcs.runtime.fleet_realtime import (
     loop_figures,
     tuned,
 )
+from gcs.runtime.verdict import loop_warning
 from tests.fleet.fleet_files import fault_fleet
 
 RT = Path(__file__).parent / "data" / "fleet-2-rt.yaml"
@@ -94,6 +95,10 @@ def test_a_two_vehicle_fleet_flies_in_real_time_with_per_vehicle_jitter_figures(
     p = f["pairs"][0]
     assert p["measured_planned_truth"]["scaled"] >= 1.0  # separated in truth
     assert f["shared_start_vehicle_time_s"] is None  # the lockstep figure; real time has its own below
+    for v in f["vehicles"]:  # the terminal says it when a vehicle's loop did not keep its rate, and only then
+        warn = loop_warning(load(out / v["id"] / "summary.json"))
+        said = [x for x in proc.stdout.splitlines() if x.startswith(f"{v['id']}: warning: the real-time loop")]
+        assert said == ([f"{v['id']}: {warn}"] if warn else [])
 
 
 def test_every_timeline_begins_at_the_shared_fleet_tick_on_its_own_grid(rt2):
