@@ -34,6 +34,7 @@ EXIT_FAILSAFE = 4
 EXIT_TRACKING_ERROR = 5  # the tracking-error monitor tripped: landed under control
 EXIT_NO_TOUCHDOWN = 6  # the flight ended without a confirmed touchdown
 EXIT_INTERRUPTED = 130
+INTERRUPTED_BEFORE_START = "interrupted before take-off (while waiting for the position estimate)"
 FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "touchdown", "descend", "hold")
 MONITORED_PHASES = ("takeoff", "settle", "track", "hover")  # the tracking-error monitor watches these
 SCALE_FED_PHASES = ("takeoff", "settle", "track", "hover", "land")  # never near touchdown: the floor pushes back
@@ -421,6 +422,9 @@ class FlightRunner:
             self._deadlines = Deadlines(self.tick_grid(first) if self.tick_grid else first, opt.rate_hz)
         start_ref = prof.sample(prof.t_start_s)
         problem = self._await_estimate(t0)
+        if problem == INTERRUPTED_BEFORE_START:  # Ctrl-C, or a fleet's policy after another vehicle's fault
+            self.event(t0, "error", problem)
+            return self._end_motors_off(t0, problem, code=EXIT_INTERRUPTED)
         if problem:
             self.event(t0, "error", f"preflight failed: {problem}")
             return self._end_motors_off(t0, f"preflight failed: {problem}", code=EXIT_FAILSAFE)
@@ -587,8 +591,12 @@ class FlightRunner:
             self.tick += 1
         n, converged = max(1, round(rule.max_s * self.opt.rate_hz)), False
         for k in range(n if self.start_gate is None else 2 * n):  # a fleet: then up to as long for the others
-            if not self._wait_tick() or self._check_vehicle(t0) or self.interrupted():
-                return "no telemetry (or a vehicle problem) while waiting for the position estimate"
+            if not self._wait_tick():
+                return "no telemetry while waiting for the position estimate"
+            if self._check_vehicle(t0):
+                return f"{self.vehicle_problem} while waiting for the position estimate"
+            if self.interrupted():
+                return INTERRUPTED_BEFORE_START
             state = self.telemetry.state()
             if not converged and k >= n:
                 break

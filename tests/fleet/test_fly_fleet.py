@@ -215,6 +215,31 @@ def test_loco_noise_vehicles_wait_for_each_other_and_start_their_plans_together(
     assert p["measured_planned_truth"]["samples"] >= load(out / "a1", "summary.json")["iae_ticks"]
 
 
+def test_a_vehicle_that_cannot_localise_keeps_the_fleet_on_the_ground(tmp_path):
+    """b2's Loco ranges are 10 m noisy: its estimate never converges and it fails its preflight; a1, converged
+    and waiting for the shared start, is landed by the policy before take-off (an interruption, exit 130),
+    and neither flew any of the plan."""
+    text = SHORT.read_text().replace("    system_id: 12\n",
+                                     "    system_id: 12\n    link: {url: 'sitl?range_noise_std=10'}\n")
+    mission = tmp_path / "fleet-2-lost.yaml"
+    mission.write_text(text)
+    out = tmp_path / "flight"
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(out), "--telemetry",
+                           "off"], capture_output=True, text=True, timeout=180, check=False)
+    assert proc.returncode != 0, proc.stdout[-2000:] + proc.stderr
+    f = load(out)
+    assert not f["completed"]
+    assert [x["vehicle"] for x in f["faults"]][:1] == ["b2"]
+    sa, sb = load(out / "a1", "summary.json"), load(out / "b2", "summary.json")
+    assert sb["exit_reason"].startswith("preflight failed: position estimate not converged within 10 s")
+    assert sb["exit_code"] == 4
+    assert sa["exit_reason"] == "interrupted before take-off (while waiting for the position estimate)"
+    assert sa["exit_code"] == 130
+    for s in (sa, sb):
+        assert s["iae_ticks"] == 0  # nothing of the plan was flown
+        assert s["iae"] is None
+
+
 def test_every_vehicle_publishes_under_its_own_id_on_the_fleets_one_bus(tmp_path):
     import zenoh
 
