@@ -259,7 +259,7 @@ class FleetPart:
                 self._start_msgs.append((origin, t))
                 del self._start_msgs[:-8]  # a flood before the flight keeps only the latest few
                 return
-        ws.start.received(origin, t)
+        ws.received(origin, t)
 
     def _on_abort_frame(self, sample: Any) -> None:
         try:
@@ -402,12 +402,14 @@ class FleetPart:
                 self.publish_errors.append(f"start: {type(exc).__name__}: {str(exc)[:200]}")
 
         leader = WallStart.leader_of(list(self.vehicles), list(self.fleet_ids))
-        ws = PartsWallStart(WallStart(leader, publish, margin_s=margin_s), self.remote)
+        first = min(self.fleet_ids)
+        leader_part = self.part_id if leader else next(p["part"] for p in self.parts_seen if first in p["vehicles"])
+        ws = PartsWallStart(WallStart(leader, publish, margin_s=margin_s), self.remote, leader_part)
         with self._lock:
             self._wall_start = ws
             early, self._start_msgs = self._start_msgs, []
         for origin, t in early:
-            ws.start.received(origin, t)
+            ws.received(origin, t)
         return ws
 
     def realtime_done(self) -> None:

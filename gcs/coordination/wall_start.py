@@ -97,15 +97,27 @@ class WallStart:
 class PartsWallStart:
     """A real-time part's side of the start across parts (the ``remote`` of RealtimeSharedStart): ready once
     (published on the clock channel), the leader's instant once every other part is ready, and that instant
-    on this process's monotonic clock (``wall`` and ``monotonic`` read back to back)."""
+    on this process's monotonic clock (``wall`` and ``monotonic`` read back to back). ``leader_part``: the
+    part id whose start message counts (the leader's, from the agreement); one from any other origin (another
+    part, or anyone else on the bus) is refused and recorded, never opens the gate."""
 
-    def __init__(self, start: WallStart, remote: RemoteParts, wall: Callable[[], float] = time.time,
+    def __init__(self, start: WallStart, remote: RemoteParts, leader_part: str, wall: Callable[[], float] = time.time,
                  monotonic: Callable[[], float] = time.monotonic) -> None:
         self.start = start
         self.remote = remote
+        self.leader_part = leader_part
         self._wall = wall
         self._mono = monotonic
         self.ready_unix_s: float | None = None
+        self.refused: list[tuple[str, float]] = []  # start messages not from the leader's part
+
+    def received(self, origin: str, start_at_unix_s: float) -> None:
+        """A start message from the bus: the leader's is the start's (WallStart.received), others are refused."""
+        if origin != self.leader_part:
+            self.refused.append((origin, start_at_unix_s))
+            del self.refused[:-20]  # a flood keeps only the latest
+            return
+        self.start.received(origin, start_at_unix_s)
 
     def local_ready(self) -> None:
         """Every vehicle of this part is ready (called each tick until the start is fixed)."""
@@ -127,4 +139,5 @@ class PartsWallStart:
         s = self.start
         return {"leader": s.leader, "ready_unix_s": self.ready_unix_s, "start_at_unix_s": s.start_at_unix_s,
                 "origin": s.origin, "margin_s": s.margin_s, "problem": s.problem,
-                "ignored": [{"origin": o, "start_at_unix_s": t} for o, t in s.ignored]}
+                "ignored": [{"origin": o, "start_at_unix_s": t} for o, t in s.ignored],
+                "refused": [{"origin": o, "start_at_unix_s": t} for o, t in self.refused]}

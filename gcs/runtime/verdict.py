@@ -92,8 +92,9 @@ def loop_warning(summary: dict[str, Any]) -> str | None:
     if not over and not late:
         return None
     ticks = summary.get("ticks")
-    share = f" of {ticks + over}" if isinstance(ticks, int) else ""
-    figures = f"lateness p99 {p99:.1f} ms, max {worst:.1f} ms" if p99 is not None and worst is not None else ""
-    return (f"warning: the real-time loop did not keep {rate:g} Hz: {over} tick(s) skipped{share}, {figures}; "
-            "this computer was too busy for the flight: fly fewer vehicles per ground-station process, stop "
-            "other work, or see docs/fleet-flight.md, 'Real time'")
+    what = [f"{over} tick(s) skipped" + (f" of {ticks + over}" if isinstance(ticks, int) else "")]
+    if p99 is not None and worst is not None:
+        what.append(f"lateness p99 {p99:.1f} ms, max {worst:.1f} ms")
+    return (f"warning: the real-time loop did not keep {rate:g} Hz: {', '.join(what)}; this computer was too "
+            "busy for the flight: fly fewer vehicles per ground-station process, stop other work, or see "
+            "docs/fleet-flight.md, 'Real time'")

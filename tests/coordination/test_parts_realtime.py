@@ -61,6 +61,8 @@ def test_two_real_time_parts_start_at_one_instant_and_both_complete(rt_parts):
     assert sb["origin"] == fa["coordination"]["part"]["id"]
     assert sa["problem"] is None
     assert sb["problem"] is None
+    assert sa["refused"] == []  # the leader's own message, echoed back, is its own part's
+    assert sb["refused"] == []
     assert sa["start_at_unix_s"] - max(sa["ready_unix_s"], sb["ready_unix_s"]) == pytest.approx(1.0, abs=0.2)
     for f in (fa, fb):  # each part's fleet tick K: the first at or after the instant
         after = f["realtime"]["start"]["parts"]["fleet_tick_after_agreed_ms"]

@@ -67,9 +67,9 @@ def test_parts_wall_start_publishes_only_once_every_part_is_ready_and_converts_t
     sent: list[bytes] = []
     ra, rb = RemoteParts("a-000001", ["b-000002"]), RemoteParts("b-000002", ["a-000001"])
     lead = PartsWallStart(WallStart(True, lambda t: sent.append(wire.encode_start("a-000001", t)), margin_s=1.0,
-                                    wall=wall), ra, wall=wall, monotonic=mono["a"])
+                                    wall=wall), ra, "a-000001", wall=wall, monotonic=mono["a"])
     other = PartsWallStart(WallStart(False, lambda t: pytest.fail("only the leader publishes"), wall=wall), rb,
-                           wall=wall, monotonic=mono["b"])
+                           "a-000001", wall=wall, monotonic=mono["b"])
 
     def relay(src: RemoteParts, dst: RemoteParts) -> None:
         msg = src.next_local(0.0)
@@ -92,8 +92,11 @@ def test_parts_wall_start_publishes_only_once_every_part_is_ready_and_converts_t
     assert len(sent) == 1
     origin, t = wire.decode_start(sent[0])
     assert t == pytest.approx(wall.t + 1.0)
-    other.start.received(origin, t)
-    lead.start.received(origin, t)
+    other.received("b-000002", t - 0.9)  # not the leader's part (a forged or mistaken origin): refused
+    other.received("zz-000000", t - 0.8)
+    assert other.start_monotonic() is None
+    other.received(origin, t)
+    lead.received(origin, t)  # its own message, echoed: no change
     assert lead.start_monotonic() == pytest.approx(mono["a"].t + 1.0)
     assert other.start_monotonic() == pytest.approx(mono["b"].t + 1.0)
     lead.local_ready()
@@ -103,12 +106,15 @@ def test_parts_wall_start_publishes_only_once_every_part_is_ready_and_converts_t
     assert rep["start_at_unix_s"] == t
     assert rep["origin"] == "a-000001"
     assert rep["problem"] is None
+    assert rep["refused"] == [{"origin": "b-000002", "start_at_unix_s": t - 0.9},
+                              {"origin": "zz-000000", "start_at_unix_s": t - 0.8}]
+    assert lead.report()["origin"] == "self"
 
 
 def test_a_refused_start_instant_never_gives_a_monotonic_start():
     wall = Wall(1_700_000_000.0)
     ws = PartsWallStart(WallStart(False, lambda t: None, wall=wall), RemoteParts("b-000002", ["a-000001"]),
-                        wall=wall, monotonic=Wall(5.0))
-    ws.start.received("a-000001", wall.t - 3.0)
+                        "a-000001", wall=wall, monotonic=Wall(5.0))
+    ws.received("a-000001", wall.t - 3.0)
     assert ws.start_monotonic() is None
     assert "in the past" in ws.report()["problem"]

@@ -33,6 +33,8 @@ def test_skipped_ticks_and_a_late_p99_are_said_with_the_figures_and_the_fix():
     assert loop_warning(summary(overruns=0, p99=5.1)) is not None  # over half the 10 ms period
     assert loop_warning(summary(overruns=0, p99=4.9)) is None
     assert "skipped of" not in loop_warning(summary(overruns=3, ticks=None))
+    bare = loop_warning(summary(overruns=3, p99=None, worst=None))
+    assert "3 tick(s) skipped of 1503; this computer" in bare  # no figures measured: none printed
 
 
 @given(rate=st.sampled_from([25.0, 50.0, 100.0, 200.0, 500.0]), overruns=st.integers(0, 10_000),
