@@ -30,11 +30,17 @@ def _raise(signum: int, _frame: object) -> None:
 
 @contextlib.contextmanager
 def ending_signals() -> Iterator[None]:
-    """While inside: SIGTERM / SIGHUP raise Terminated in the main thread (handlers restored after)."""
+    """While inside: SIGTERM / SIGHUP raise Terminated in the main thread, and SIGINT raises KeyboardInterrupt
+    even if this process was started with SIGINT ignored (handlers restored after).
+
+    A shell starts a background job (``cmd &`` without job control, as in a script) with SIGINT ignored, and
+    Python then leaves it ignored: `gcs router` started that way outlived a Ctrl-C sent to it. `gcs fly` set
+    its own SIGINT handler already; every command now ends on SIGINT the same way, however it was started."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     old = {s: signal.signal(s, _raise) for s in ENDING_SIGNALS}
+    old[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         yield
     finally:

@@ -41,17 +41,31 @@ def test_a_single_mission_refuses_the_part_options(capsys):
     assert "are for fleet files" in capsys.readouterr().err
 
 
-def test_router_refuses_a_taken_port_and_ends_on_ctrl_c_with_130(router):
+def test_router_refuses_a_taken_port(router):
     taken = subprocess.run([sys.executable, "-m", "gcs.cli", "router", "--listen", router], cwd=ROOT,
                            capture_output=True, text=True, timeout=30, check=False)
     assert taken.returncode == 1
     assert "the address is in use" in taken.stderr
     assert len(taken.stderr.strip().splitlines()) == 1
-    proc, endpoint = start_ready([sys.executable, "-m", "gcs.cli", "router", "--listen",
-                                  f"tcp/127.0.0.1:{free_port()}"])
+
+
+@pytest.mark.parametrize("started", ["in the foreground", "with SIGINT ignored"])
+def test_router_ends_on_ctrl_c_with_130_however_it_was_started(started):
+    """A shell starts a background job (`gcs router &` in a script) with SIGINT ignored, and so did this
+    suite when it was itself run as one: the router then outlived the Ctrl-C (gcs/signals.py)."""
+    argv = [sys.executable, "-X", "faulthandler", "-m", "gcs.cli", "router", "--listen", f"tcp/127.0.0.1:{free_port()}"]
+    if started == "with SIGINT ignored":  # what `cmd &` does without job control; exec keeps the disposition
+        argv = ["sh", "-c", 'trap "" INT; exec "$@"', "sh", *argv]
+    proc, endpoint = start_ready(argv)
     assert endpoint.startswith("tcp/127.0.0.1:")
     proc.send_signal(signal.SIGINT)
-    assert proc.wait(10) == 130
+    try:
+        code = proc.wait(10)
+    except subprocess.TimeoutExpired:  # say where it is stuck: faulthandler prints every thread on SIGABRT
+        proc.send_signal(signal.SIGABRT)
+        _, err = proc.communicate(timeout=10)
+        raise AssertionError(f"gcs router ({started}) still running 10 s after Ctrl-C:\n{err[-3000:]}") from None
+    assert code == 130
     stop(proc)
 
 

@@ -135,12 +135,13 @@ def test_duplication_reordering_and_corruption_are_refused_counted_and_flown_thr
               f"bad_frames + badsig {s['link_stats']['bad_frames'] + sig['badsig']}")
 
 
-@pytest.mark.parametrize("outage_s", [1.0, 2.0, 3.0])
+@pytest.mark.parametrize("outage_s", [1.0, 3.0])
 def test_a_link_outage_engages_the_failsafe_and_ends_on_the_floor(tmp_path, outage_s):
     """0.5 s: the ground station's failsafe; the vehicle levels out (its watchdog). Below 2 s the link comes
     back first and the ground station lands under control; from 2 s the vehicle's watchdog locks it (as a
-    Crazyflie does) and the ground station says so. 2.0 s is the race between the two: either ending.
-    1.0 s and 3.0 s keep a second of margin from that race, so a loaded machine cannot swap the endings."""
+    Crazyflie does) and the ground station says so. 1.0 s and 3.0 s keep a second of margin from the race
+    at 2.0 s, so a loaded machine cannot swap the endings (2.0 s itself, either ending, was dropped: a case
+    that accepted both could not fail on the ending and cost 15 s of the suite)."""
     key = make_key(tmp_path)
     truth = tmp_path / "truth.csv"
     emu, port = realtime_emulator(key, truth)
@@ -161,10 +162,8 @@ def test_a_link_outage_engages_the_failsafe_and_ends_on_the_floor(tmp_path, outa
     locked = s["exit_reason"].startswith("failsafe: vehicle locked by its watchdog")
     if outage_s < 2.0:
         assert landed, s["exit_reason"]
-    elif outage_s > 2.0:
-        assert locked, s["exit_reason"]
     else:
-        assert landed or locked, s["exit_reason"]
+        assert locked, s["exit_reason"]
     assert "failsafe" in stdout
     t = np.loadtxt(truth, delimiter=",", skiprows=1)
     assert t[-1, 3] <= -1.0 + 0.01  # on the floor (z = -1)
