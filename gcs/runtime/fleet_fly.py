@@ -38,6 +38,7 @@ import numpy as np
 from gcs.errors import GcsError, LinkError
 from gcs.runtime.fleet_clock import FleetClock, SharedStart
 from gcs.runtime.fly import FlyRequest, VehicleSlot, flight_dir, fly, sigint_flag
+from gcs.runtime.landing_order import LandingGuard, LandingView
 from gcs.runtime.private_folder import make_files_private, make_private_folder
 from gcs.runtime.sample import FlightEvent, TickSample
 
@@ -50,15 +51,18 @@ PLANNED = ("track", "hover")  # the phases whose reference is the joint plan (it
 class VehicleWatch:
     """A sink for one vehicle: its estimated positions (vehicle time) and its first fault."""
 
-    def __init__(self, vid: str, on_fault: Callable[[str, FlightEvent], None]) -> None:
+    def __init__(self, vid: str, on_fault: Callable[[str, FlightEvent], None], guard: Any = None) -> None:
         self.vid = vid
         self.on_fault = on_fault
+        self.guard = guard  # the fleet's LandingGuard (gcs/runtime/landing_order.py): every vehicle's last position
         self.t_ms: list[int] = []
         self.p_W: list[tuple[float, float, float]] = []
         self.planned: list[bool] = []  # the tick's phase follows the joint plan (track, hover)
         self.fault: FlightEvent | None = None
 
     def publish_tick(self, sample: TickSample) -> None:
+        if self.guard is not None:
+            self.guard.see(self.vid, sample.p_W, sample.phase not in UNFLOWN)
         if sample.phase not in UNFLOWN:
             self.t_ms.append(round(sample.vehicle_time_s * 1000.0))
             self.p_W.append(sample.p_W)
@@ -205,7 +209,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
     if part is not None:
         part.on_abort(on_remote_fault)
 
-    watches = {v: VehicleWatch(v, on_fault) for v in ids}
+    guard = LandingGuard(fleet.settings.separation_m)  # policy and Ctrl-C landings in order, not onto each other
+    watches = {v: VehicleWatch(v, on_fault, guard) for v in ids}
     summaries: dict[str, dict[str, Any]] = {}
     errors: dict[str, str] = {}
     folders = {v: folder / v for v in ids}
@@ -232,7 +237,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
                            tick_grid=None if rt is None else clock.grid(v.id),
                            read_at_tick=rt is not None and rt.tuning.read_at_tick,
                            read_ahead_s=0.0 if rt is None else rt.read_ahead_s,
-                           link_tick_offset=0 if rt is None else rt.link_tick_offset(v.id))
+                           link_tick_offset=0 if rt is None else rt.link_tick_offset(v.id),
+                           landing=LandingView(guard, v.id))
         try:
             fly(req, progress=lambda line: say(f"{v.id}: {line}"), slot=slot)
         except GcsError as exc:
@@ -242,6 +248,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
             errors[v.id] = f"{type(exc).__name__}: {exc}"
             on_fault(v.id, FlightEvent(_vehicle_now(clock, v.id), "error", errors[v.id]))
         finally:
+            guard.landed(v.id)  # where it stopped stays a column the others keep out of
             clock.leave(v.id)
 
     where = f", telemetry on {bus.listen[0]}" if bus is not None and bus.listen else ""
@@ -258,6 +265,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         doc = fleet_summary(fleet, res, ids, have, errors, faults, watches, folders, policy,
                             time.monotonic() - wall0, clock.waits if rt is None else 0)
         doc["shared_start_vehicle_time_s"] = start.start_s if rt is None else None
+        doc["landing_order"] = guard.report()
         if rt is not None:
             rt.add_to(doc, have)
         doc["plan"] = fleet_to_dict(res, {v.id: f"{v.id}/plan.json" if v.id in ids else None  # None: another part's

@@ -35,9 +35,11 @@ EXIT_TRACKING_ERROR = 5  # the tracking-error monitor tripped: landed under cont
 EXIT_NO_TOUCHDOWN = 6  # the flight ended without a confirmed touchdown
 EXIT_INTERRUPTED = 130
 INTERRUPTED_BEFORE_START = "interrupted before take-off (while waiting for the position estimate)"
-FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "touchdown", "descend", "hold")
+FLYING_PHASES = ("takeoff", "settle", "track", "hover", "land", "failsafe", "touchdown", "descend", "hold",
+                 "sidestep")
 MONITORED_PHASES = ("takeoff", "settle", "track", "hover")  # the tracking-error monitor watches these
 SCALE_FED_PHASES = ("takeoff", "settle", "track", "hover", "land")  # never near touchdown: the floor pushes back
+STEP_SETTLE_S = 0.5  # s of holding the sidestep's end before deciding again (the tracking lag)
 AIRBORNE_HEIGHT_M = 0.2  # m above the floor: the thrust-scale estimate learns only above it (floor contact)
 RAMP_STILL_M_S = 0.1  # m/s: slower than this on the floor counts as held there (take-off ramp, TS7)
 REBOOT_CONFIRM_TICKS = 10  # ticks after a STANDBY HEARTBEAT before it counts as a reboot (a restart shows first)
@@ -67,6 +69,7 @@ class FlightOptions:
     failsafe_thrust_fraction: float = 0.95  # of hover thrust: a slow, level descent
     failsafe_descent_acc_m_s2: float = 0.4905  # m/s^2 used to time the failsafe descent
     motors_off_s: float = 0.2  # s of zero-thrust setpoints at the end
+    landing_wait_s: float = 10.0  # a fleet's policy landing: the longest hover waiting for a clear column
     heartbeat_period_s: float = 1.0
     timesync_period_s: float = 1.0
     link_period_s: float = 1.0  # LinkSample period
@@ -108,8 +111,10 @@ class FlightRunner:
         tick_grid: Callable[[float], float] | None = None,
         read_at_tick: bool = False,
         read_ahead_s: float = 0.0,
+        landing_order: Any = None,
     ) -> None:
         self.link = link
+        self.landing_order = landing_order  # a fleet's (gcs/runtime/landing_order.py LandingView) or None
         self.profile = profile
         self.tracker = tracker
         self.clock = clock
@@ -453,6 +458,11 @@ class FlightRunner:
                 return self._vehicle_abort(t)
             if why == "stale":
                 return self._failsafe(t)
+            t, why = self._land_in_order(t)  # a fleet: step aside first if a vehicle is below
+            if why == "vehicle":
+                return self._vehicle_abort(t)
+            if why == "stale":
+                return self._failsafe(t)
             t = self._land_now(t)
             return self._finish_landing(t, "interrupted: landed", EXIT_INTERRUPTED)
         if why == "tracking_error":
@@ -480,6 +490,62 @@ class FlightRunner:
 
         t, why = self._run_ticks(t, t + hold_s, cmd, stop_on_interrupt=False)
         return t, why if why in ("stale", "vehicle") else None
+
+    def _land_in_order(self, t: float) -> tuple[float, str | None]:
+        """Landed by a fleet's policy: while another vehicle is below in this one's column, step aside (a
+        horizontal quintic at this height) or hover until it may descend (gcs/runtime/landing_order.py); then
+        return for the straight descent. Waiting is bounded by ``opt.landing_wait_s``, after which it lands
+        from where it is and says so. Returns (time, 'stale' | 'vehicle' | None)."""
+        from gcs.runtime.landing_order import Descend, Sidestep
+
+        guard = self.landing_order
+        if guard is None:
+            return t, None
+        waited, said = 0.0, None
+        while True:
+            state = self.telemetry.state()
+            if state is None:
+                return t, "stale"
+            move = guard.decide()
+            if isinstance(move, Descend):
+                return t, None
+            p = state.p_W
+            if isinstance(move, Sidestep):
+                target = (move.target_xy[0], move.target_xy[1], p[2])
+                dist = math.hypot(target[0] - p[0], target[1] - p[1])
+                dur = move_duration(dist, 0.5 * min(self.tracker.design.U[0], self.tracker.design.U[1]))
+                self.event(t, "info", f"stepping aside {dist:.2f} m to ({target[0]:.2f}, {target[1]:.2f}) m before "
+                                      f"landing: above {', '.join(move.above)}")
+                step = Move(p, target, t, dur)
+
+                def side(tt: float, st: VehicleState, step: Move = step) -> tuple[str, RefSample,
+                                                                                 AttitudeThrustCommand]:
+                    ref = step.sample(min(tt, step.t_start_s + step.duration_s))
+                    return "sidestep", ref, self.tracker.command(ref, st, self.thrust_scale())
+
+                try:
+                    t, why = self._run_ticks(t, t + dur + STEP_SETTLE_S, side, stop_on_interrupt=False)
+                finally:
+                    guard.done()
+                if why in ("stale", "vehicle"):
+                    return t, why
+                continue
+            if move.reason != said:
+                self.event(t, "warning", f"waiting to land: {move.reason}")
+                said = move.reason
+            if waited >= self.opt.landing_wait_s:
+                self.event(t, "warning", f"landing from where it is after waiting {waited:.1f} s: {move.reason}")
+                return t, None
+            ref = RefSample(p, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+            def wait(_t: float, st: VehicleState, ref: RefSample = ref) -> tuple[str, RefSample,
+                                                                                AttitudeThrustCommand]:
+                return "hold", ref, self.tracker.command(ref, st, self.thrust_scale())
+
+            t, why = self._run_ticks(t, t + self.period_s, wait, stop_on_interrupt=False)
+            waited += self.period_s
+            if why in ("stale", "vehicle"):
+                return t, why
 
     def _finish_landing(self, t: float, reason: str, code: int) -> Outcome:
         """After a landing move: confirm touchdown (touchdown, then descend), then stop the motors.

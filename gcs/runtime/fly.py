@@ -231,6 +231,7 @@ class VehicleSlot:
     read_at_tick: bool = False  # real time: read the link at each tick, in the fleet's turns (fleet_realtime.py)
     read_ahead_s: float = 0.0  # with read_at_tick: read it also this long before each deadline
     link_tick_offset: int = 0  # real time: this vehicle's checkpoints apart from the others' (fleet_realtime.py)
+    landing: Any = None  # the fleet's landing order for this vehicle (gcs/runtime/landing_order.py LandingView)
 
 
 def fly(request: FlyRequest, progress: Callable[[str], None] = print, slot: VehicleSlot | None = None) -> int:
@@ -375,7 +376,8 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
                                   hold_s=slot.hold_s if slot else None,
                                   tick_grid=slot.tick_grid if slot else None,
                                   read_at_tick=slot.read_at_tick if slot else False,
-                                  read_ahead_s=slot.read_ahead_s if slot else 0.0)
+                                  read_ahead_s=slot.read_ahead_s if slot else 0.0,
+                                  landing_order=slot.landing if slot else None)
             outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")

@@ -1,0 +1,203 @@
+"""Landing a fleet by its policy without coming down onto another vehicle.
+
+When a fleet's policy lands the other vehicles (``land_all``, or ``hold`` after its hover), each lands from
+where it is, straight down (FlightRunner._land_now). The plan's certificate does not cover that: two
+vehicles one above the other, separated only by height, would meet at the floor. A vehicle descending
+straight down stays in its column (its x, y), and a column is what the others must keep clear of:
+
+- **Stacked**: vehicle b is in a's column when their horizontal scaled distance
+  ``||((x_b - x_a) / r_x, (y_b - y_a) / r_y)||`` is below ``clearance`` (1 is the separation ellipsoid's
+  own bound; the default 1.5 leaves room for tracking error). For two vehicles out of each other's columns
+  the scaled distance never drops below the horizontal one, whatever their heights: descending straight
+  down, both stay separated.
+- **Descend** if no vehicle is in my column below me (airborne and lower, or already on the floor there);
+  the vehicles above me are theirs to solve, and my descent only takes me away from them.
+- **Step aside** otherwise: a straight horizontal move at my height to the nearest spot out of every
+  column (``sidestep_target``), along which I stay out of every other column and move away from the ones I
+  start in, below me or above (the distance from a point along a line is convex: it never comes back once
+  increasing; a vehicle above me in my column does not descend, it has me below it); then
+  decide again. One vehicle steps aside at a time (the others in the same trouble wait, hovering), so the
+  columns a mover checks against stand still: descending and hovering vehicles keep their x, y.
+- **Wait** (hover) while another vehicle steps aside, or when no spot within ``max_step_m`` is clear.
+
+``LandingGuard`` holds every vehicle's last estimated position in one process (fed by the fleet's watcher
+sinks) and answers ``decide(vid)``. It covers the vehicles of one ground-station process: the vehicles of
+other parts of a fleet (gcs/coordination) are not in it, and neither is a faulty vehicle's own failsafe
+landing (a lost link descends open loop), though its column is.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+Vec3 = tuple[float, float, float]
+Vec2 = tuple[float, float]
+
+CLEARANCE = 1.5  # horizontal scaled distance that counts as out of a column (1: the ellipsoid itself)
+MAX_STEP_M = 1.5  # the farthest a vehicle steps aside
+DIRECTIONS = 24  # candidate directions of a step, every 15 degrees
+STEP_RINGS = 30  # candidate distances per direction, evenly up to MAX_STEP_M
+
+
+@dataclass(frozen=True)
+class Descend:
+    """Nothing below in my column: land straight down."""
+
+
+@dataclass(frozen=True)
+class Sidestep:
+    """Move horizontally to ``target_xy`` at my height, then decide again."""
+
+    target_xy: Vec2
+    above: tuple[str, ...]  # the vehicles whose column I start in
+
+
+@dataclass(frozen=True)
+class Wait:
+    """Hover where I am and decide again next tick."""
+
+    reason: str
+
+
+Move = Descend | Sidestep | Wait
+
+
+@dataclass(frozen=True)
+class Seen:
+    """A vehicle's last estimated position, and whether it is still flying (False: landed, or never flew)."""
+
+    p_W: Vec3
+    airborne: bool
+
+
+def horizontal_scaled(a: Vec3 | Vec2, b: Vec3 | Vec2, radii: Vec3) -> float:
+    """||((x_b - x_a) / r_x, (y_b - y_a) / r_y)||: below 1, a straight descent of both would meet."""
+    return math.hypot((b[0] - a[0]) / radii[0], (b[1] - a[1]) / radii[1])
+
+
+def _segment_point_scaled(p0: Vec2, p1: Vec2, q: Vec2, radii: Vec3) -> float:
+    """The smallest horizontal scaled distance from q to the segment p0-p1."""
+    ax, ay = p0[0] / radii[0], p0[1] / radii[1]
+    bx, by = p1[0] / radii[0], p1[1] / radii[1]
+    qx, qy = q[0] / radii[0], q[1] / radii[1]
+    dx, dy = bx - ax, by - ay
+    den = dx * dx + dy * dy
+    s = 0.0 if den == 0.0 else min(1.0, max(0.0, ((qx - ax) * dx + (qy - ay) * dy) / den))
+    return math.hypot(ax + s * dx - qx, ay + s * dy - qy)
+
+
+def step_is_clear(p: Vec2, target: Vec2, columns: Mapping[str, Vec2], start_in: Iterable[str], radii: Vec3,
+                  clearance: float = CLEARANCE) -> bool:
+    """Along the straight move p -> target: out of every column I do not start in, by ``clearance``, and
+    moving away from (never closer to) the ones I start in; the target out of every column."""
+    inside = set(start_in)
+    for vid, q in columns.items():
+        if horizontal_scaled(target, q, radii) < clearance:
+            return False
+        if vid in inside:
+            # d/ds of the scaled distance at s = 0 has the sign of (target - p) . (p - q), scaled
+            if ((target[0] - p[0]) * (p[0] - q[0]) / radii[0] ** 2
+                    + (target[1] - p[1]) * (p[1] - q[1]) / radii[1] ** 2) < 0.0:
+                return False
+        elif _segment_point_scaled(p, target, q, radii) < clearance:
+            return False
+    return True
+
+
+def sidestep_target(p: Vec2, columns: Mapping[str, Vec2], start_in: Iterable[str], radii: Vec3,
+                    clearance: float = CLEARANCE, max_step_m: float = MAX_STEP_M) -> Vec2 | None:
+    """The nearest clear spot (``step_is_clear``) on a grid of DIRECTIONS x STEP_RINGS candidates within
+    max_step_m of p; None if there is none."""
+    start = tuple(start_in)
+    for ring in range(1, STEP_RINGS + 1):
+        d = max_step_m * ring / STEP_RINGS
+        for k in range(DIRECTIONS):
+            a = 2.0 * math.pi * k / DIRECTIONS
+            target = (p[0] + d * math.cos(a), p[1] + d * math.sin(a))
+            if step_is_clear(p, target, columns, start, radii, clearance):
+                return target
+    return None
+
+
+def landing_move(vid: str, seen: Mapping[str, Seen], radii: Vec3, stepping: str | None = None,
+                 clearance: float = CLEARANCE, max_step_m: float = MAX_STEP_M) -> Move:
+    """What vehicle vid, about to land from ``seen[vid]``, should do now (the module's rules)."""
+    me = seen[vid].p_W
+    others = {k: s for k, s in seen.items() if k != vid}
+    below = tuple(sorted(k for k, s in others.items()
+                         if horizontal_scaled(me, s.p_W, radii) < clearance and (not s.airborne or s.p_W[2] < me[2])))
+    if not below:
+        return Descend()
+    if stepping is not None and stepping != vid:
+        return Wait(f"{stepping} is stepping aside first")
+    columns = {k: (s.p_W[0], s.p_W[1]) for k, s in others.items()}
+    start_in = [k for k, s in others.items() if horizontal_scaled(me, s.p_W, radii) < clearance]  # below or above
+    target = sidestep_target((me[0], me[1]), columns, start_in, radii, clearance, max_step_m)
+    if target is None:
+        return Wait(f"above {', '.join(below)} and no clear spot within {max_step_m:g} m to step aside to")
+    return Sidestep(target, below)
+
+
+class LandingGuard:
+    """Every vehicle's last position in one ground-station process; ``decide(vid)`` under one lock, with at
+    most one vehicle stepping aside at a time (``done(vid)`` when its move ends)."""
+
+    def __init__(self, radii: Vec3, clearance: float = CLEARANCE, max_step_m: float = MAX_STEP_M) -> None:
+        self.radii = (float(radii[0]), float(radii[1]), float(radii[2]))
+        self.clearance = clearance
+        self.max_step_m = max_step_m
+        self._seen: dict[str, Seen] = {}
+        self._stepping: str | None = None
+        self._lock = threading.Lock()
+        self.sidesteps: dict[str, list[dict[str, object]]] = {}  # per vehicle, for the records
+
+    def see(self, vid: str, p_W: Vec3, airborne: bool) -> None:
+        with self._lock:
+            self._seen[vid] = Seen((float(p_W[0]), float(p_W[1]), float(p_W[2])), airborne)
+
+    def landed(self, vid: str) -> None:
+        """vid's flight ended: it stays where it was last seen, on the floor (or wherever it stopped)."""
+        with self._lock:
+            s = self._seen.get(vid)
+            if s is not None:
+                self._seen[vid] = Seen(s.p_W, False)
+
+    def decide(self, vid: str) -> Move:
+        with self._lock:
+            if vid not in self._seen:
+                return Descend()
+            move = landing_move(vid, self._seen, self.radii, self._stepping, self.clearance, self.max_step_m)
+            if isinstance(move, Sidestep):
+                self._stepping = vid
+                p = self._seen[vid].p_W
+                self.sidesteps.setdefault(vid, []).append(
+                    {"from_m": list(p), "to_xy_m": list(move.target_xy), "above": list(move.above)})
+            return move
+
+    def done(self, vid: str) -> None:
+        with self._lock:
+            if self._stepping == vid:
+                self._stepping = None
+
+    def report(self) -> dict[str, object]:
+        """For fleet.json ``landing_order``: the clearance and every step aside, per vehicle."""
+        with self._lock:
+            return {"clearance_scaled": self.clearance, "max_step_m": self.max_step_m,
+                    "sidesteps": {k: list(v) for k, v in self.sidesteps.items()}}
+
+
+class LandingView:
+    """One vehicle's side of the guard (FlightRunner's ``landing``): ``decide()`` and ``done()``."""
+
+    def __init__(self, guard: LandingGuard, vid: str) -> None:
+        self.guard = guard
+        self.vid = vid
+
+    def decide(self) -> Move:
+        return self.guard.decide(self.vid)
+
+    def done(self) -> None:
+        self.guard.done(self.vid)
