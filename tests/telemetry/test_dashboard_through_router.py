@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 
 from net_ports import free_port
 
@@ -29,11 +30,24 @@ def test_gcs_dashboard_connect_is_a_client_and_hears_a_flight_through_a_router_a
                 BusSubscriber(bus_config(None, [router], 7447)) as via_router, \
                 BusSubscriber(bus_config(None, [flight_ep], 7447)) as direct:
             assert pub.wait_for_subscriber(10.0, kind="event")
+            # a matching subscriber is one of the two: ping until both hear (the router's route can come later)
+            heard: set[int] = set()
+            deadline = time.monotonic() + 20.0
+            while len(heard) < 2 and time.monotonic() < deadline:
+                pub.publish_event(FlightEvent(-1.0, "info", "ping"))
+                pub.flush(1.0)
+                heard |= {i for i, sub in enumerate((via_router, direct)) if sub.get(0.2) is not None}
+            assert heard == {0, 1}
             for k in range(20):
                 pub.publish_event(FlightEvent(float(k), "info", f"event {k}"))
             assert pub.flush(10.0)
             for sub in (via_router, direct):
-                got = [sub.get(10.0) for _ in range(20)]
+                got = []
+                while len(got) < 20:
+                    m = sub.get(10.0)
+                    assert m is not None, f"after {len(got)} of the 20 events"
+                    if m.value.message != "ping":  # pings still in flight come first: one publisher, in order
+                        got.append(m)
                 assert [(m.vehicle_id, m.kind, m.value.message) for m in got] == \
                     [("cf7", "event", f"event {k}") for k in range(20)]
     finally:
