@@ -63,6 +63,9 @@ class FlightOptions:
     start: str = "airborne"  # airborne | floor
     floor_z_m: float = 0.0  # m, the floor under the flight (landing target)
     telemetry_timeout_s: float = 0.5  # s: older telemetry -> failsafe
+    # lockstep: s of wall time for the reply to a setpoint. The vehicle's time moves only on our setpoints, so a
+    # slow reply is a busy machine, not stale telemetry (0.5 s failed a fleet part's first tick under load)
+    lockstep_reply_timeout_s: float = 3.0
     unlock_s: float = 0.5  # s of zero-thrust setpoints before flight (thrust lock + preflight window)
     start_tolerance_m: float = 0.5  # m: the vehicle must be this close to the start point
     settled_std_m: float = 0.15  # m: position-estimate spread over the unlock window
@@ -200,7 +203,7 @@ class FlightRunner:
         if self.opt.lockstep:
             if not self._awaiting_reply:  # the reply to our last setpoint is already in
                 return True
-            give_up = self.perf() + self.opt.telemetry_timeout_s
+            give_up = self.perf() + self.opt.lockstep_reply_timeout_s
             before = tel.position_time_ms
             while tel.position_time_ms <= before and tel.restart is None:
                 left = give_up - self.perf()
@@ -752,7 +755,9 @@ class FlightRunner:
 
     def _failsafe(self, t: float) -> Outcome:
         """Level attitude, slightly-below-hover thrust for a timed descent, then motors off."""
-        self.event(t, "failsafe", f"telemetry older than {self.opt.telemetry_timeout_s:g} s: level descent, motors off")
+        lost = (f"no telemetry reply within {self.opt.lockstep_reply_timeout_s:g} s" if self.opt.lockstep
+                else f"telemetry older than {self.opt.telemetry_timeout_s:g} s")
+        self.event(t, "failsafe", f"{lost}: level descent, motors off")
         self._set_phase(t, "failsafe")
         state = self.telemetry.state()
         height = max(0.0, (state.p_W[2] if state else 1.0) - self.opt.floor_z_m)
@@ -771,7 +776,7 @@ class FlightRunner:
             if self._check_vehicle(t):
                 return self._vehicle_abort(t)
             if fresh and self.telemetry.position_time_ms > lost_ms and self.telemetry.state() is not None:
-                gap = t - t_lost + self.opt.telemetry_timeout_s
+                gap = t - t_lost + (0.0 if self.opt.lockstep else self.opt.telemetry_timeout_s)  # vehicle time
                 t = self._land_now(t, f"telemetry back after about {gap:.2f} s: landing under control")
                 if self.vehicle_problem is not None:
                     return self._vehicle_abort(t)

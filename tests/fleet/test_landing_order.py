@@ -153,8 +153,9 @@ def test_land_all_steps_the_upper_vehicle_aside_before_it_comes_down(tmp_path, m
 
 
 def test_a_third_vehicle_in_the_column_waits_for_the_second_to_step_aside(tmp_path):
-    """d4 above b2 above a1: b2 steps aside first while d4 hovers (`waiting to land`), then d4 steps aside
-    too, and all three come down out of each other's columns."""
+    """d4 above b2 above a1: one of b2 and d4 steps aside while the other hovers (`waiting to land`; which one
+    goes first is the order their threads ask in), then the other steps aside too, and all three come down out
+    of each other's columns."""
     text = STACKED.read_text().replace("[[0.02, 0, 0.6], [0.22, 0, 0.6], [0.32, 0, 0.6]]",
                                        "[[0.02, 0, 0.5], [0.22, 0, 0.5], [0.32, 0, 0.5]]")
     text = text.replace("  - id: c3\n", """  - id: d4
@@ -172,7 +173,9 @@ def test_a_third_vehicle_in_the_column_waits_for_the_second_to_step_aside(tmp_pa
     f = json.loads((out / "fleet.json").read_text())
     steps = f["landing_order"]["sidesteps"]
     assert sorted(steps) == ["b2", "d4"]
-    assert "waiting to land: b2 is stepping aside first" in (out / "d4" / "events.jsonl").read_text()
+    waited = [v for v, other in (("b2", "d4"), ("d4", "b2"))
+              if f"waiting to land: {other} is stepping aside first" in (out / v / "events.jsonl").read_text()]
+    assert len(waited) == 1, waited
     ends = {v: _truth(out / v)[-1, 1:4] for v in ("a1", "b2", "d4")}
     for v, p in ends.items():
         s = json.loads((out / v / "summary.json").read_text())
