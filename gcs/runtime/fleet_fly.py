@@ -38,7 +38,7 @@ import numpy as np
 from gcs.errors import GcsError, LinkError
 from gcs.runtime.fleet_clock import FleetClock, SharedStart
 from gcs.runtime.fly import FlyRequest, VehicleSlot, flight_dir, fly, sigint_flag
-from gcs.runtime.landing_order import LandingGuard, LandingView
+from gcs.runtime.landing_order import LandingGuard, LandingView, Seen
 from gcs.runtime.private_folder import make_files_private, make_private_folder
 from gcs.runtime.sample import FlightEvent, TickSample
 
@@ -49,20 +49,21 @@ PLANNED = ("track", "hover")  # the phases whose reference is the joint plan (it
 
 
 class VehicleWatch:
-    """A sink for one vehicle: its estimated positions (vehicle time) and its first fault."""
+    """A sink for one vehicle: its estimated positions (vehicle time), its first fault, and where it was last
+    seen (``seen()``, for the fleet's landing order, gcs/runtime/landing_order.py)."""
 
-    def __init__(self, vid: str, on_fault: Callable[[str, FlightEvent], None], guard: Any = None) -> None:
+    def __init__(self, vid: str, on_fault: Callable[[str, FlightEvent], None]) -> None:
         self.vid = vid
         self.on_fault = on_fault
-        self.guard = guard  # the fleet's LandingGuard (gcs/runtime/landing_order.py): every vehicle's last position
+        self.last: tuple[tuple[float, float, float], bool] | None = None  # the last tick's p_W, and flying then
+        self.ended = False  # its flight is over (it stays where it was last seen)
         self.t_ms: list[int] = []
         self.p_W: list[tuple[float, float, float]] = []
         self.planned: list[bool] = []  # the tick's phase follows the joint plan (track, hover)
         self.fault: FlightEvent | None = None
 
     def publish_tick(self, sample: TickSample) -> None:
-        if self.guard is not None:
-            self.guard.see(self.vid, sample.p_W, sample.phase not in UNFLOWN)
+        self.last = (sample.p_W, sample.phase not in UNFLOWN)
         if sample.phase not in UNFLOWN:
             self.t_ms.append(round(sample.vehicle_time_s * 1000.0))
             self.p_W.append(sample.p_W)
@@ -75,6 +76,11 @@ class VehicleWatch:
 
     def publish_link(self, _sample: Any) -> None:
         return None
+
+    def seen(self) -> Seen | None:
+        """Where the vehicle was last seen and whether it still flies; None before its first tick."""
+        last = self.last
+        return None if last is None else Seen(last[0], last[1] and not self.ended)
 
 
 def _pair_min(ta: np.ndarray, pa: np.ndarray, tb: np.ndarray, pb: np.ndarray,
@@ -209,8 +215,12 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
     if part is not None:
         part.on_abort(on_remote_fault)
 
-    guard = LandingGuard(fleet.settings.separation_m)  # policy and Ctrl-C landings in order, not onto each other
-    watches = {v: VehicleWatch(v, on_fault, guard) for v in ids}
+    watches = {v: VehicleWatch(v, on_fault) for v in ids}
+
+    def positions() -> dict[str, Seen]:
+        return {v: s for v, w in watches.items() if (s := w.seen()) is not None}
+
+    guard = LandingGuard(fleet.settings.separation_m, positions)  # policy and Ctrl-C landings, not onto another
     summaries: dict[str, dict[str, Any]] = {}
     errors: dict[str, str] = {}
     folders = {v: folder / v for v in ids}
@@ -248,7 +258,7 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
             errors[v.id] = f"{type(exc).__name__}: {exc}"
             on_fault(v.id, FlightEvent(_vehicle_now(clock, v.id), "error", errors[v.id]))
         finally:
-            guard.landed(v.id)  # where it stopped stays a column the others keep out of
+            watches[v.id].ended = True  # where it stopped stays a column the others keep out of
             clock.leave(v.id)
 
     where = f", telemetry on {bus.listen[0]}" if bus is not None and bus.listen else ""

@@ -21,6 +21,7 @@ from gcs.flatness import angle_bound
 from gcs.link.budget import TELEMETRY_STREAMS, budget_problem
 from gcs.runtime.clock import Clock, Deadlines, end_turn_of
 from gcs.runtime.estimate_wait import ConvergenceRule, EstimateConvergence
+from gcs.runtime.landing_order import Descend, Sidestep
 from gcs.runtime.profile import FlightProfile, Move, move_duration
 from gcs.runtime.record import FlightFigures
 from gcs.runtime.sample import FlightEvent, LinkSample, TickSample
@@ -485,22 +486,25 @@ class FlightRunner:
         if not hold_s > 0 or state is None:
             return t, None
         p = state.p_W
-        ref = RefSample(p, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self.event(t, "info", f"holding at ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m for {hold_s:g} s, then landing")
+        t, why = self._run_ticks(t, t + hold_s, self._hold_at(p), stop_on_interrupt=False)
+        return t, why if why in ("stale", "vehicle") else None
+
+    def _hold_at(self, p: tuple[float, float, float]) -> Callable[[float, VehicleState], tuple[
+            str, RefSample, AttitudeThrustCommand]]:
+        """The command of phase ``hold``: hover at p (the tracker on a fixed reference)."""
+        ref = RefSample(p, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
         def cmd(_t: float, st: VehicleState) -> tuple[str, RefSample, AttitudeThrustCommand]:
             return "hold", ref, self.tracker.command(ref, st, self.thrust_scale())
 
-        t, why = self._run_ticks(t, t + hold_s, cmd, stop_on_interrupt=False)
-        return t, why if why in ("stale", "vehicle") else None
+        return cmd
 
     def _land_in_order(self, t: float) -> tuple[float, str | None]:
         """Landed by a fleet's policy: while another vehicle is below in this one's column, step aside (a
         horizontal quintic at this height) or hover until it may descend (gcs/runtime/landing_order.py); then
         return for the straight descent. Waiting is bounded by ``opt.landing_wait_s``, after which it lands
         from where it is and says so. Returns (time, 'stale' | 'vehicle' | None)."""
-        from gcs.runtime.landing_order import Descend, Sidestep
-
         guard = self.landing_order
         if guard is None:
             return t, None
@@ -539,13 +543,7 @@ class FlightRunner:
             if waited >= self.opt.landing_wait_s:
                 self.event(t, "warning", f"landing from where it is after waiting {waited:.1f} s: {move.reason}")
                 return t, None
-            ref = RefSample(p, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-
-            def wait(_t: float, st: VehicleState, ref: RefSample = ref) -> tuple[str, RefSample,
-                                                                                AttitudeThrustCommand]:
-                return "hold", ref, self.tracker.command(ref, st, self.thrust_scale())
-
-            t, why = self._run_ticks(t, t + self.period_s, wait, stop_on_interrupt=False)
+            t, why = self._run_ticks(t, t + self.period_s, self._hold_at(p), stop_on_interrupt=False)
             waited += self.period_s
             if why in ("stale", "vehicle"):
                 return t, why

@@ -20,17 +20,18 @@ straight down stays in its column (its x, y), and a column is what the others mu
   columns a mover checks against stand still: descending and hovering vehicles keep their x, y.
 - **Wait** (hover) while another vehicle steps aside, or when no spot within ``max_step_m`` is clear.
 
-``LandingGuard`` holds every vehicle's last estimated position in one process (fed by the fleet's watcher
-sinks) and answers ``decide(vid)``. It covers the vehicles of one ground-station process: the vehicles of
-other parts of a fleet (gcs/coordination) are not in it, and neither is a faulty vehicle's own failsafe
-landing (a lost link descends open loop), though its column is.
+``LandingGuard`` answers ``decide(vid)`` from every vehicle's last estimated position in one process, read
+when asked (``positions``: the fleet's watcher sinks keep them, one assignment a tick). It
+covers the vehicles of one ground-station process: the vehicles of other parts of a fleet (gcs/coordination)
+are not in it, and neither is a faulty vehicle's own failsafe landing (a lost link descends open loop),
+though its column is.
 """
 
 from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 Vec3 = tuple[float, float, float]
@@ -52,7 +53,7 @@ class Sidestep:
     """Move horizontally to ``target_xy`` at my height, then decide again."""
 
     target_xy: Vec2
-    above: tuple[str, ...]  # the vehicles whose column I start in
+    above: tuple[str, ...]  # the vehicles below me in my column: why I step aside
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,7 @@ class Wait:
     reason: str
 
 
-Move = Descend | Sidestep | Wait
+LandingMove = Descend | Sidestep | Wait
 
 
 @dataclass(frozen=True)
@@ -123,7 +124,7 @@ def sidestep_target(p: Vec2, columns: Mapping[str, Vec2], start_in: Iterable[str
 
 
 def landing_move(vid: str, seen: Mapping[str, Seen], radii: Vec3, stepping: str | None = None,
-                 clearance: float = CLEARANCE, max_step_m: float = MAX_STEP_M) -> Move:
+                 clearance: float = CLEARANCE, max_step_m: float = MAX_STEP_M) -> LandingMove:
     """What vehicle vid, about to land from ``seen[vid]``, should do now (the module's rules)."""
     me = seen[vid].p_W
     others = {k: s for k, s in seen.items() if k != vid}
@@ -142,37 +143,29 @@ def landing_move(vid: str, seen: Mapping[str, Seen], radii: Vec3, stepping: str 
 
 
 class LandingGuard:
-    """Every vehicle's last position in one ground-station process; ``decide(vid)`` under one lock, with at
-    most one vehicle stepping aside at a time (``done(vid)`` when its move ends)."""
+    """``decide(vid)`` under one lock, from ``positions()`` (every vehicle of this process seen so far: its
+    last estimated position, and whether it still flies; a vehicle whose flight ended stays where it was
+    last seen), with at most one vehicle stepping aside at a time (``done(vid)`` when its move ends)."""
 
-    def __init__(self, radii: Vec3, clearance: float = CLEARANCE, max_step_m: float = MAX_STEP_M) -> None:
+    def __init__(self, radii: Vec3, positions: Callable[[], Mapping[str, Seen]], clearance: float = CLEARANCE,
+                 max_step_m: float = MAX_STEP_M) -> None:
         self.radii = (float(radii[0]), float(radii[1]), float(radii[2]))
+        self.positions = positions
         self.clearance = clearance
         self.max_step_m = max_step_m
-        self._seen: dict[str, Seen] = {}
         self._stepping: str | None = None
         self._lock = threading.Lock()
         self.sidesteps: dict[str, list[dict[str, object]]] = {}  # per vehicle, for the records
 
-    def see(self, vid: str, p_W: Vec3, airborne: bool) -> None:
+    def decide(self, vid: str) -> LandingMove:
         with self._lock:
-            self._seen[vid] = Seen((float(p_W[0]), float(p_W[1]), float(p_W[2])), airborne)
-
-    def landed(self, vid: str) -> None:
-        """vid's flight ended: it stays where it was last seen, on the floor (or wherever it stopped)."""
-        with self._lock:
-            s = self._seen.get(vid)
-            if s is not None:
-                self._seen[vid] = Seen(s.p_W, False)
-
-    def decide(self, vid: str) -> Move:
-        with self._lock:
-            if vid not in self._seen:
+            seen = dict(self.positions())
+            if vid not in seen:
                 return Descend()
-            move = landing_move(vid, self._seen, self.radii, self._stepping, self.clearance, self.max_step_m)
+            move = landing_move(vid, seen, self.radii, self._stepping, self.clearance, self.max_step_m)
             if isinstance(move, Sidestep):
                 self._stepping = vid
-                p = self._seen[vid].p_W
+                p = seen[vid].p_W
                 self.sidesteps.setdefault(vid, []).append(
                     {"from_m": list(p), "to_xy_m": list(move.target_xy), "above": list(move.above)})
             return move
@@ -196,7 +189,7 @@ class LandingView:
         self.guard = guard
         self.vid = vid
 
-    def decide(self) -> Move:
+    def decide(self) -> LandingMove:
         return self.guard.decide(self.vid)
 
     def done(self) -> None:

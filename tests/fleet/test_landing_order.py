@@ -91,17 +91,16 @@ def test_a_step_aside_never_brings_the_mover_nearer_than_the_separation(first, r
 
 
 def test_only_one_vehicle_steps_aside_at_a_time():
-    g = LandingGuard(RADII)
-    g.see("low", (0.0, 0.0, 0.0), True)
-    g.see("mid", (0.01, 0.0, 0.5), True)
-    g.see("top", (-0.01, 0.0, 1.0), True)
+    seen = {"low": Seen((0.0, 0.0, 0.0), True), "mid": Seen((0.01, 0.0, 0.5), True),
+            "top": Seen((-0.01, 0.0, 1.0), True)}
+    g = LandingGuard(RADII, lambda: seen)
     assert isinstance(g.decide("low"), Descend)
     first = g.decide("mid")
     assert isinstance(first, Sidestep)
     waiting = g.decide("top")
     assert isinstance(waiting, Wait)
     assert "mid is stepping aside first" in waiting.reason
-    g.see("mid", (*first.target_xy, 0.5), True)
+    seen["mid"] = Seen((*first.target_xy, 0.5), True)
     g.done("mid")
     second = g.decide("top")
     assert isinstance(second, Sidestep)
@@ -110,10 +109,19 @@ def test_only_one_vehicle_steps_aside_at_a_time():
 
 
 def test_a_landed_vehicle_keeps_its_column():
-    g = LandingGuard(RADII)
-    g.see("down", (0.0, 0.0, -1.0), True)
-    g.landed("down")
-    g.see("up", (0.05, 0.0, -0.5), True)
+    """A watch whose flight ended still says where the vehicle is (fleet_fly.VehicleWatch.seen), and the
+    vehicle above steps aside from it."""
+    from gcs.runtime.fleet_fly import VehicleWatch
+    from gcs.runtime.sample import TickSample
+
+    watches = {v: VehicleWatch(v, lambda *_: None) for v in ("down", "up")}
+    g = LandingGuard(RADII, lambda: {v: s for v, w in watches.items() if (s := w.seen()) is not None})
+    assert isinstance(g.decide("up"), Descend)  # nothing seen yet
+    for vid, p in (("down", (0.0, 0.0, -1.0)), ("up", (0.05, 0.0, -0.5))):
+        fields = dict.fromkeys(TickSample.__dataclass_fields__)
+        watches[vid].publish_tick(TickSample(**{**fields, "phase": "touchdown", "p_W": p, "vehicle_time_s": 1.0}))
+    watches["down"].ended = True
+    assert watches["down"].seen() == Seen((0.0, 0.0, -1.0), False)
     assert isinstance(g.decide("up"), Sidestep)
 
 
