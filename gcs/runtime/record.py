@@ -28,12 +28,26 @@ def mission_settings(mission: Any, floor_z_m: float) -> dict[str, Any]:
             "floor_z_m": floor_z_m, "vehicle_profile": mission.vehicle.profile}
 
 
+def sorted_percentile(x: np.ndarray, q: float) -> float:
+    """np.percentile(x, q) (its default 'linear' method, its interpolation) of an already sorted array.
+
+    Why not np.percentile: a real-time flight's once-a-second checkpoint computes the loop's figures on the
+    loop's thread, and np.percentile's Python-level work (about 80 us for two of them on 1600 ticks, several
+    times that under a fleet's load) was the largest part of a checkpoint; a sort and two look-ups take 5 us.
+    """
+    pos = q / 100.0 * (len(x) - 1)
+    lo = math.floor(pos)
+    hi = min(lo + 1, len(x) - 1)
+    t = pos - lo
+    a, b = float(x[lo]), float(x[hi])
+    return a + (b - a) * t if t < 0.5 else b - (b - a) * (1.0 - t)  # numpy's _lerp, to the last bit
+
+
 def _stats_ms(values: array, scale: float) -> dict[str, float | None]:
     if not values:
         return {"median": None, "p99": None, "max": None}
-    a = np.frombuffer(values, dtype=float) * scale
-    median, p99 = np.percentile(a, (50.0, 99.0))  # one call: half the time of np.median + np.percentile
-    return {"median": float(median), "p99": float(p99), "max": float(a.max())}
+    a = np.sort(np.frombuffer(values, dtype=float)) * scale
+    return {"median": sorted_percentile(a, 50.0), "p99": sorted_percentile(a, 99.0), "max": float(a[-1])}
 
 
 @dataclass

@@ -69,6 +69,8 @@ VARIANTS = {  # RealtimeTuning keyword arguments (gcs/runtime/fleet_realtime.py)
     "spin": {"spin_s": 0.0005},
     "nostagger": {"stagger": False},
     "nogc": {"gc_freeze": False, "gc_threshold0": None},
+    "gcoff": {"gc_threshold0": 0},  # no automatic collection in flight (reference counting only)
+    "gc700": {"gc_threshold0": 700},  # frozen, and Python's default young threshold
     "switch1ms": {"switch_interval_s": 0.001},
     "switch02ms": {"switch_interval_s": 0.0002},
 }

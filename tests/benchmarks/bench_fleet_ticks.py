@@ -12,7 +12,10 @@ each), with every vehicle's loop timed phase by phase, per tick:
 
 Then: the share of ticks later than 1 ms and which phase was the largest part of each; and how long the
 loops held the turn, in all (the fraction of the flight during which some vehicle's loop was running
-Python: with one interpreter, the share of it the loops need) and per vehicle tick.
+Python: with one interpreter, the share of it the loops need) and per vehicle tick; and the loop thread's
+own CPU time per tick (``time.thread_time``, the kernel's share included): in the wait for the tick (its
+sleeps, its turns, its reads), from there to the setpoint's send, and after the send (the sample, the sinks,
+the once-a-second checkpoint).
 """
 
 from __future__ import annotations
@@ -40,10 +43,20 @@ def instrumented_child(path: str, out: str, variant: str, log: str) -> None:
 
     rec: list[tuple[str, float, float, float, float, float]] = []  # vid, deadline, wake, turn, read, jitter
     holds: list[tuple[str, float, float]] = []  # vid, took the turn, gave it up
-    mono = time.monotonic
+    cpu: list[tuple[float, float, float]] = []  # the thread's CPU per tick [s]: in the wait, to the send, after it
+    mono, tt = time.monotonic, time.thread_time
     sleep_os, sleep_turn, end_turn = (fr.RealtimeVehicleClock._sleep_until, fr.RealtimeVehicleClock.sleep_until,
                                       fr.RealtimeVehicleClock.end_turn)
-    fold, send = fl.FlightRunner._fold, fl.FlightRunner._send
+    fold, send, wait = fl.FlightRunner._fold, fl.FlightRunner._send, fl.FlightRunner._wait_tick
+
+    def _wait_tick(self):
+        t_in = tt()
+        if hasattr(self, "probe_sent"):  # the previous tick: its wait, its work to the send, its work after
+            cpu.append((self.probe_out - self.probe_in, self.probe_sent - self.probe_out, t_in - self.probe_sent))
+            del self.probe_sent
+        fresh = wait(self)
+        self.probe_in, self.probe_out = t_in, tt()
+        return fresh
 
     def _sleep_until(self, d):
         sleep_os(self, d)
@@ -66,6 +79,7 @@ def instrumented_child(path: str, out: str, variant: str, log: str) -> None:
 
     def _send(self, *a):
         send(self, *a)
+        self.probe_sent = tt()
         c = self.clock
         if hasattr(c, "probe_deadline"):
             d = c.probe_deadline
@@ -77,7 +91,8 @@ def instrumented_child(path: str, out: str, variant: str, log: str) -> None:
     fr.RealtimeVehicleClock.end_turn = _end_turn
     fl.FlightRunner._fold = _fold
     fl.FlightRunner._send = _send
-    atexit.register(lambda: Path(log).write_text(json.dumps({"rec": rec, "holds": holds})))
+    fl.FlightRunner._wait_tick = _wait_tick
+    atexit.register(lambda: Path(log).write_text(json.dumps({"rec": rec, "holds": holds, "cpu": cpu})))
     sys.path.insert(0, str(HERE))
     import bench_fleet_fly
 
@@ -104,6 +119,11 @@ def analyse(log: Path, fleet_json: Path) -> str:
     lines.append(f"    loops holding the turn: {busy / span * 100:.0f} % of the flight, {busy / len(a) * 1e3:.3f} ms "
                  f"per vehicle tick; ground-station CPU {cpu / len(a) * 1e3:.3f} ms per vehicle tick; "
                  f"completed {sum(v['completed'] for v in f['vehicles'])}/{len(f['vehicles'])}")
+    c = np.array(d["cpu"]) * 1e6
+    if len(c):
+        lines.append("    loop thread's CPU per tick [us, mean / p99]: " + ", ".join(
+            f"{n} {c[:, i].mean():.0f} / {np.percentile(c[:, i], 99):.0f}"
+            for i, n in enumerate(("in the wait (sleeps, turns, reads)", "to the send", "after it"))))
     return "\n".join(lines)
 
 
