@@ -73,7 +73,13 @@ def cmd_fly(args: argparse.Namespace) -> int:
         telemetry=args.telemetry == "on", zenoh_config=args.zenoh_config, zenoh_listen=args.zenoh_listen,
         zenoh_connect=tuple(args.zenoh_connect), dashboard=args.dashboard, rrd=args.rrd,
         wait_dashboard_s=args.wait_dashboard, serve_ports=(args.grpc_port, args.web_port),
+        loop_cpu=args.loop_cpu,
     )
+    if args.loop_cpu is not None and not is_fleet_file(args.mission):
+        from gcs.runtime.loop_placement import PlacementError
+
+        raise PlacementError(f"--loop-cpu {args.loop_cpu} places a real-time fleet (gcs fly FLEET.yaml --realtime); "
+                             "drop it for a single vehicle")
     if args.vehicles is not None or args.coordinate is not None:  # a part of a fleet (gcs/coordination)
         from gcs.coordination.commands import fly_part
 
@@ -235,6 +241,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--range-noise-std", type=float, default=None, metavar="M",
                    help="emulator Loco range noise std dev in metres (sitl link; default: the emulator's, 0.15)")
     f.add_argument("--realtime", action="store_true", help="run the emulator in real time instead of lockstep")
+    f.add_argument("--loop-cpu", type=int, default=None, metavar="N",
+                   help="a real-time fleet: the ground station on CPU N, its emulators on the other CPUs "
+                        "(docs/fleet-flight.md)")
     f.add_argument("--lockstep", action="store_true", default=None,
                    help="the vehicle at --link is an emulator in lockstep mode")
     f.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to wait for the vehicle (default 10)")

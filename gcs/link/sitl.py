@@ -50,6 +50,7 @@ class SitlOptions:
     physics: tuple[tuple[str, str], ...] = ()  # (URL option, value) for battery, mass, disturbances (--NAME VALUE)
     extra_args: tuple[str, ...] = ()  # appended verbatim to the command line
     ready_timeout_s: float = 10.0  # how long to wait for the READY line
+    cpus: tuple[int, ...] | None = None  # the CPUs the emulator may run on (None: the ground station's)
     python: str = sys.executable
 
     def __post_init__(self) -> None:
@@ -170,6 +171,9 @@ class SitlProcess:
             self._out.close()
             self._err.close()
             raise LinkError(f"sitl: cannot start the emulator ({' '.join(argv[:3])}): {e.strerror or e}") from None
+        if self.options.cpus:  # before its interpreter is up: the threads it starts inherit the mask
+            with contextlib.suppress(OSError):  # it may already have died: _wait_ready says why
+                os.sched_setaffinity(self.proc.pid, set(self.options.cpus))
         self.port: int = 0
         self.exit_stats: dict[str, object] | None = None
         try:

@@ -153,6 +153,15 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
                             f"drop {flag}")
     if request.lockstep is False and not request.realtime:
         raise LinkError("a fleet flies in lockstep or with --realtime (one clock for every emulator)")
+    if request.loop_cpu is not None:
+        from gcs.runtime.fleet_realtime import RealtimeTuning
+        from gcs.runtime.loop_placement import LoopPlacement, PlacementError
+
+        if not request.realtime:
+            raise PlacementError(f"--loop-cpu {request.loop_cpu} places a real-time fleet; add --realtime or drop "
+                                 "--loop-cpu (a lockstep fleet waits for its emulators, not for the clock)")
+        LoopPlacement.of(request.loop_cpu).check()  # before anything starts
+        tuning = dataclasses.replace(tuning or RealtimeTuning(), loop_cpu=request.loop_cpu)
     fleet = load_fleet(request.mission_path)
     problems = fleet_link_problems(fleet)
     if problems:  # before planning and before anything flies
@@ -235,7 +244,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         i = index[ids[i]]  # the vehicle's place in the fleet (a part flies some of them)
         v = fleet.vehicles[i]
         req = dataclasses.replace(request, mission_path=Path(request.mission_path), out_dir=folders[v.id],
-                                  vehicle_id=v.id, seed=request.seed + i, dashboard=None, rrd=False)
+                                  vehicle_id=v.id, seed=request.seed + i, dashboard=None, rrd=False,
+                                  emulator_cpus=None if rt is None else rt.placement.emulators)
         slot = VehicleSlot(mission=v.mission, result=res.results[i],
                            clock=clock.view(v.id) if rt is None else rt.views[v.id],
                            interrupted=lambda: land_all.is_set() or stop(),
@@ -248,7 +258,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
                            read_at_tick=rt is not None and rt.tuning.read_at_tick,
                            read_ahead_s=0.0 if rt is None else rt.read_ahead_s,
                            link_tick_offset=0 if rt is None else rt.link_tick_offset(v.id),
-                           landing=LandingView(guard, v.id))
+                           landing=LandingView(guard, v.id),
+                           run_loop=None if rt is None or rt.scheduler is None else rt.scheduler.run)
         try:
             fly(req, progress=lambda line: say(f"{v.id}: {line}"), slot=slot)
         except GcsError as exc:
@@ -257,6 +268,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         except Exception as exc:  # one vehicle's bug: recorded, and the others are not left without a clock
             errors[v.id] = f"{type(exc).__name__}: {exc}"
             on_fault(v.id, FlightEvent(_vehicle_now(clock, v.id), "error", errors[v.id]))
+        except KeyboardInterrupt as exc:  # the loops' thread stopped after a second Ctrl-C: the main thread exits
+            errors[v.id] = str(exc) or "interrupted twice"
         finally:
             watches[v.id].ended = True  # where it stopped stays a column the others keep out of
             clock.leave(v.id)
@@ -297,6 +310,9 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
         with contextlib.ExitStack() as stack:
             if rt is not None:
                 stack.enter_context(rt.tuned())
+                if rt.scheduler is not None:  # all loops ended by now, except after a second Ctrl-C: end them
+                    stack.callback(rt.scheduler.stop)
+                stack.enter_context(rt.placement.ground_station())  # its threads on --loop-cpu (emulators: off it)
             _fly_all(ids, run if part is None else part.wrap_run(run))  # a part's Ctrl-C is told to the others
         if part is not None:
             if rt is not None:

@@ -49,6 +49,9 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from gcs.runtime.loop_placement import LoopPlacement
+from gcs.runtime.tick_scheduler import TickScheduler
+
 
 @dataclass(frozen=True)
 class RealtimeTuning:
@@ -62,11 +65,15 @@ class RealtimeTuning:
     gc_freeze: bool = True  # move everything built before take-off out of the cyclic collector's sight
     gc_threshold0: int | None = 50_000  # the young generation's threshold in flight (None: leave as is)
     switch_interval_s: float | None = None  # sys.setswitchinterval in flight (None: leave as is, 5 ms)
+    one_thread: bool = True  # every loop a greenlet of one thread (gcs/runtime/tick_scheduler.py), not a thread each
+    hub_spin: bool = True  # with one_thread: that thread busy-waits between deadlines (its core never idles)
+    loop_cpu: int | None = None  # the ground station on this CPU, its emulators off it (gcs/runtime/loop_placement.py)
 
     def as_dict(self) -> dict[str, Any]:
         return {"spin_s": self.spin_s, "stagger": self.stagger, "turns": self.turns,
                 "read_at_tick": self.read_at_tick, "read_ahead_s": self.read_ahead_s, "gc_freeze": self.gc_freeze,
-                "gc_threshold0": self.gc_threshold0, "switch_interval_s": self.switch_interval_s}
+                "gc_threshold0": self.gc_threshold0, "switch_interval_s": self.switch_interval_s,
+                "one_thread": self.one_thread, "hub_spin": self.hub_spin, "loop_cpu": self.loop_cpu}
 
 
 @contextlib.contextmanager
@@ -95,7 +102,7 @@ class RealtimeFleetClock:
 
     def __init__(self, ids: Iterable[str], rate_hz: float, monotonic: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep, spin_s: float = 0.0, stagger: bool = True,
-                 turns: bool = True) -> None:
+                 turns: bool = True, scheduler: TickScheduler | None = None) -> None:
         order = list(ids)
         if not order:
             raise ValueError("a fleet clock needs at least one vehicle")
@@ -110,7 +117,9 @@ class RealtimeFleetClock:
         self.phase_s = {v: (i * self.period_s / n if stagger else 0.0) for i, v in enumerate(order)}
         self._active = set(order)
         self.lock = threading.Lock()
-        self.turn: threading.Lock | None = threading.Lock() if turns else None  # held by the loop running
+        # one thread for all loops (the turn is implicit there), or a thread each and this lock held by the one running
+        self.scheduler = scheduler
+        self.turn: threading.Lock | None = threading.Lock() if turns and scheduler is None else None
 
     def now(self) -> float:
         return self._monotonic()
@@ -164,6 +173,11 @@ class RealtimeVehicleClock:
     def now(self) -> float:
         return self._fleet.now()
 
+    @property
+    def cooperative(self) -> bool:
+        """True when the loops share one thread: a loop must sleep here rather than block on its link."""
+        return self._fleet.scheduler is not None
+
     def end_turn(self) -> None:
         if self.holds_turn:
             self.holds_turn = False
@@ -171,6 +185,11 @@ class RealtimeVehicleClock:
             self._fleet.turn.release()
 
     def sleep_until(self, deadline_s: float) -> None:
+        scheduler = self._fleet.scheduler
+        if scheduler is not None:
+            self.last_deadline_s = deadline_s
+            scheduler.sleep_until(deadline_s)
+            return
         self.end_turn()
         self._sleep_until(deadline_s)
         turn = self._fleet.turn
@@ -302,8 +321,11 @@ class RealtimeFleet:
     def __init__(self, ids: list[str], rate_hz: float, tuning: RealtimeTuning | None = None,
                  monotonic: Callable[[], float] = time.monotonic, remote: PartsStart | None = None) -> None:
         self.tuning = tuning or RealtimeTuning()
+        # the loops' one thread (gcs/runtime/tick_scheduler.py), or None: a thread each
+        self.placement = LoopPlacement.of(self.tuning.loop_cpu)  # where the ground station and emulators run
+        self.scheduler = TickScheduler(monotonic, spin=self.tuning.hub_spin) if self.tuning.one_thread else None
         self.clock = RealtimeFleetClock(ids, rate_hz, monotonic=monotonic, spin_s=self.tuning.spin_s,
-                                        stagger=self.tuning.stagger, turns=self.tuning.turns)
+                                        stagger=self.tuning.stagger, turns=self.tuning.turns, scheduler=self.scheduler)
         self.views = {v: self.clock.view(v) for v in ids}
         self.start = RealtimeSharedStart(self.clock, self.views, remote)  # remote: the other parts
         # the early read falls in the gap after the previous vehicle's tick, never on it
@@ -328,9 +350,13 @@ class RealtimeFleet:
         for v in doc["vehicles"]:
             v["jitter_ms"], v["overruns"] = loop_figures(summaries.get(v["id"]))
             v["tick_phase_ms"] = self.clock.phase_s[v["id"]] * 1e3
-            v["turn_waits"] = self.views[v["id"]].turn_waits if self.tuning.turns else None
+            v["turn_waits"] = self.views[v["id"]].turn_waits if self.clock.turn is not None else None
+        sched = self.scheduler
         doc["realtime"] = {
             "rate_hz": 1.0 / self.clock.period_s, "tuning": self.tuning.as_dict(), "start": self.start.report(),
+            "placement": self.placement.as_dict(),  # --loop-cpu: the ground station's CPU, the emulators' (or null)
+            "loop_thread": None if sched is None else {"resumed": sched.switches, "os_sleeps": sched.os_sleeps,
+                                                       "cpus": sched.cpus, "spin": sched.spin},
             "jitter_note": "jitter = the tick's setpoint send time minus its deadline, on the ground station's "
                            "monotonic clock right after the send; overruns = ticks skipped (later than a period); "
                            "vehicle i ticks tick_phase_ms after each fleet tick (period * i / N with stagger)",

@@ -155,6 +155,9 @@ class FlightRunner:
         self.read_at_tick = read_at_tick
         self.read_ahead_s = read_ahead_s  # with read_at_tick: also read this long before the deadline
         self._end_turn = end_turn_of(clock)
+        # a real-time fleet's loops in one thread (gcs/runtime/tick_scheduler.py): never block, sleep on the clock
+        self._cooperative = bool(getattr(clock, "cooperative", False))
+        self._connected = False
         self.scale: ts.ThrustScaleState | None = None
         self.scale_valid_at_s: float | None = None  # flight time the estimate first became valid
         self.scale_range: list[float] = []  # [min, max] of the estimate used while airborne
@@ -179,6 +182,9 @@ class FlightRunner:
 
     # ---- receiving ----------------------------------------------------------------------------
     def _fold(self, timeout_s: float) -> None:
+        if timeout_s > 0 and self._cooperative:  # the fleet's loops share a thread: sleep there, then read
+            self.clock.sleep_until(self.clock.now() + timeout_s)
+            timeout_s = 0.0
         if timeout_s > 0:
             self._end_turn()  # about to block: another vehicle's loop may run meanwhile (a real-time fleet)
         now = self.clock.now()
@@ -417,11 +423,20 @@ class FlightRunner:
         finally:
             self._end_turn()  # a real-time fleet: the other vehicles' loops go on without this one
 
+    def connect(self) -> None:
+        """Wait for the vehicle's HEARTBEAT (blocking: a fleet's vehicle does it on its own thread, before its
+        loop joins the others in one thread). run() does it first if it was not done."""
+        if self._connected:
+            return
+        t0 = self.profile.t_start_s - self.opt.unlock_s
+        self.event(t0, "phase", "connect")
+        self.link.wait_heartbeat(timeout_s=self.opt.connect_timeout_s)
+        self.event(t0, "info", f"vehicle {self.link.vehicle} on {self.link.describe()}")
+        self._connected = True
+
     def _fly(self) -> Outcome:
         prof, opt = self.profile, self.opt
-        self.event(prof.t_start_s - opt.unlock_s, "phase", "connect")
-        self.link.wait_heartbeat(timeout_s=opt.connect_timeout_s)
-        self.event(prof.t_start_s - opt.unlock_s, "info", f"vehicle {self.link.vehicle} on {self.link.describe()}")
+        self.connect()
         # Unlock: the firmware's thrust lock needs a zero-thrust setpoint; it is also the preflight window.
         t0 = prof.t_start_s - opt.unlock_s
         self._window0 = (self.link.stats.frames_in, self.link.stats.frames_lost, self.clock.now())

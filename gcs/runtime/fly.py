@@ -66,6 +66,8 @@ class FlyRequest:
     key_file: Path | None = None  # MAVLink 2 signing key; None: the mission's link.key_file (sitl: ephemeral)
     unsigned: bool = False  # sitl only: no signing (the default is an ephemeral key per flight)
     serve_ports: tuple[int, int] = (9876, 9090)  # --dashboard serve: (gRPC, web viewer) ports on 127.0.0.1
+    loop_cpu: int | None = None  # a real-time fleet: the ground station on this CPU (loop_placement.py)
+    emulator_cpus: tuple[int, ...] | None = None  # sitl: the CPUs the emulator may use (None: ours)
 
 
 def flight_dir(request: FlyRequest, name: str, wall: Callable[[], float] = time.time) -> Path:
@@ -232,6 +234,8 @@ class VehicleSlot:
     read_ahead_s: float = 0.0  # with read_at_tick: read it also this long before each deadline
     link_tick_offset: int = 0  # real time: this vehicle's checkpoints apart from the others' (fleet_realtime.py)
     landing: Any = None  # the fleet's landing order for this vehicle (gcs/runtime/landing_order.py LandingView)
+    # real time: run the flight loop in the fleet's one thread (gcs/runtime/tick_scheduler.py TickScheduler.run)
+    run_loop: Callable[[Callable[[], Any]], Any] | None = None
 
 
 def fly(request: FlyRequest, progress: Callable[[str], None] = print, slot: VehicleSlot | None = None) -> int:
@@ -272,6 +276,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
                         *(("--sysid", str(slot.system_id)) if slot is not None and slot.system_id else ())),
             key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
             vehicle=mission.vehicle.profile,  # the emulated vehicle is the mission's unless the URL says vehicle=
+            cpus=request.emulator_cpus,  # a real-time fleet with --loop-cpu: off the ground station's CPU
         ).with_url_options(spec.options, url)
         lockstep = sitl.mode == "lockstep"  # the URL's options override the program's (docs/links.md)
         if lockstep and sitl.step_ms != round(step_ms):
@@ -378,7 +383,11 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
                                   read_at_tick=slot.read_at_tick if slot else False,
                                   read_ahead_s=slot.read_ahead_s if slot else 0.0,
                                   landing_order=slot.landing if slot else None)
-            outcome = runner.run()
+            if slot is not None and slot.run_loop is not None:  # a real-time fleet's one thread for all loops
+                runner.connect()  # blocking: here, on this vehicle's thread
+                outcome = slot.run_loop(runner.run)
+            else:
+                outcome = runner.run()
     except GcsError as exc:
         outcome = Outcome(exit_code=exc.exit_code, reason=f"error: {exc}")
         raise

@@ -61,6 +61,9 @@ vehicle: {mass_kg: 0.03166, start: airborne, floor_z_m: -1.0}
 
 VARIANTS = {  # RealtimeTuning keyword arguments (gcs/runtime/fleet_realtime.py)
     "new": {},
+    "threads": {"one_thread": False},  # a thread per vehicle's loop, in turns (the default before one_thread)
+    "nospin": {"hub_spin": False},  # one thread, its hub sleeping between deadlines (the core goes idle)
+    "placed": {"loop_cpu": 0},  # --loop-cpu 0: the ground station on CPU 0, the emulators on the others
     "noturns": {"turns": False, "read_at_tick": False},  # the default before turns: every loop reads on arrival
     "turnsonly": {"read_at_tick": False},  # turns, but telemetry still read as it arrives (outside the turn)
     "noreadahead": {"read_ahead_s": 0.0},  # read at the deadline only

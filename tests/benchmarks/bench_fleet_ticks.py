@@ -63,8 +63,13 @@ def instrumented_child(path: str, out: str, variant: str, log: str) -> None:
         self.probe_woke = mono()
 
     def sleep_until(self, d):
+        one_thread = self._fleet.scheduler is not None  # no turn lock: a loop runs from its wake-up to its sleep
+        if one_thread and hasattr(self, "probe_got"):
+            holds.append((self.vid, self.probe_got, mono()))
         sleep_turn(self, d)
         self.probe_got, self.probe_deadline = mono(), d
+        if one_thread:
+            self.probe_woke = self.probe_got
 
     def _end_turn(self):
         if self.holds_turn and hasattr(self, "probe_got"):

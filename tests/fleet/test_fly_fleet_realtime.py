@@ -61,10 +61,10 @@ def _check_loop_figures(f: dict, out: Path) -> None:
         assert isinstance(v["overruns"], int)
         assert v["overruns"] >= 0
         assert v["overruns"] == s["loop"]["overruns"]
-        assert isinstance(v["turn_waits"], int)  # the default: turns (null without)
-        assert v["turn_waits"] >= 0
+        assert v["turn_waits"] is None  # the default: the loops in one thread, no turn to wait for
     assert f["realtime"]["tuning"]["turns"] is True
     assert f["realtime"]["tuning"]["read_at_tick"] is True
+    assert f["realtime"]["tuning"]["one_thread"] is True
 
 
 @pytest.fixture(scope="module")
