@@ -27,7 +27,8 @@ interpreter lock (the interpreter's forced switch, every 5 ms at most, and whene
 
 ``run(fn)`` is called from a vehicle's own thread: ``fn()`` runs as a greenlet of the scheduler's thread and
 ``run`` returns its result (or raises its exception) in the caller's thread when it ends. The thread starts
-with the first ``run`` and ends when no loop is left and ``close()`` was called.
+with the first ``run`` and ends when no loop is left and ``close()`` was called, or at ``stop()``, which ends
+the loops still running where they sleep (a second Ctrl-C).
 """
 
 from __future__ import annotations
