@@ -64,12 +64,15 @@ VARIANTS = {  # RealtimeTuning keyword arguments (gcs/runtime/fleet_realtime.py)
     "threads": {"one_thread": False},  # a thread per vehicle's loop, in turns (the default before one_thread)
     "nospin": {"hub_spin": False},  # one thread, its hub sleeping between deadlines (the core goes idle)
     "placed": {"loop_cpu": 0},  # --loop-cpu 0: the ground station on CPU 0, the emulators on the others
-    "noturns": {"turns": False, "read_at_tick": False},  # the default before turns: every loop reads on arrival
-    "turnsonly": {"read_at_tick": False},  # turns, but telemetry still read as it arrives (outside the turn)
+    # a thread each (the designs before one_thread):
+    "noturns": {"one_thread": False, "turns": False, "read_at_tick": False},  # before turns: reads on arrival
+    "turnsonly": {"one_thread": False, "read_at_tick": False},  # turns, telemetry still read as it arrives
     "noreadahead": {"read_ahead_s": 0.0},  # read at the deadline only
-    "old": {"spin_s": 0.0005, "stagger": False, "turns": False, "read_at_tick": False, "gc_freeze": False,
-            "gc_threshold0": None},
-    "spin": {"spin_s": 0.0005},
+    "old": {"one_thread": False, "spin_s": 0.0005, "stagger": False, "turns": False, "read_at_tick": False,
+            "gc_freeze": False, "gc_threshold0": None},
+    "spin": {"spin_s": 0.0005, "one_thread": False},
+    # a thread each, never sleeping (busy-waits every deadline: for one vehicle only, it holds the interpreter)
+    "spinall": {"spin_s": 1.0, "one_thread": False},
     "nostagger": {"stagger": False},
     "nogc": {"gc_freeze": False, "gc_threshold0": None},
     "gcoff": {"gc_threshold0": 0},  # no automatic collection in flight (reference counting only)
