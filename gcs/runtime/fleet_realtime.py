@@ -1,7 +1,11 @@
 """A real-time fleet: one monotonic source, one tick grid, a shared start at one wall instant.
 
-`gcs fly FLEET.yaml --realtime` runs one FlightRunner thread per vehicle (gcs/runtime/fleet_fly.py), each
-against its own real-time emulator. What couples their loops in time:
+`gcs fly FLEET.yaml --realtime` runs one FlightRunner per vehicle (gcs/runtime/fleet_fly.py), each against its
+own real-time emulator. By default (``one_thread``) their loops all run in one thread, as greenlets switched
+at their deadlines by a hub that keeps its core busy (gcs/runtime/tick_scheduler.py); ``loop_cpu`` places
+the ground station on one CPU and its emulators on the others (gcs/runtime/loop_placement.py). With
+``one_thread=False`` each runner has a thread of its own and they take turns (below). What couples the
+loops in time:
 
 - ``RealtimeFleetClock``: the fleet's one monotonic clock (injected) and its one tick grid: fleet tick K is
   at ``t0 + K * period``; vehicle i ticks at ``t0 + K * period + phase_i``. With ``stagger`` (the default)
@@ -14,7 +18,8 @@ against its own real-time emulator. What couples their loops in time:
   SharedStart (gcs/runtime/fleet_clock.py) and FlightRunner's ``start_gate``. A part of a fleet in several
   ground-station processes (``remote``, gcs/coordination/wall_start.py) fixes K only once the parts agreed on
   an instant: the first fleet tick at or after it.
-- Turns (``turns``, the default): one vehicle's loop runs Python at a time. A loop takes the fleet's turn when
+- Turns (``turns``, with ``one_thread=False``; in one thread the turn is implicit): one vehicle's loop runs
+  Python at a time. A loop takes the fleet's turn when
   it wakes at its deadline and gives it up when it blocks again (its next sleep, a wait for telemetry) or
   ends: ``RealtimeVehicleClock.sleep_until`` and ``end_turn``. With ``read_at_tick`` (the default) a vehicle
   reads its link in its turns, ``read_ahead_s`` before its deadline (at most half the stagger, so after the
