@@ -11,6 +11,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -23,18 +24,19 @@ class Chromium:
                  log: Path | None = None) -> None:
         to_child_r, self._w = os.pipe()
         self._r, from_child_w = os.pipe()
-
-        def fds() -> None:  # in the child: the pipe ends at fds 3 and 4 (kept open through pass_fds)
-            a, b = os.dup(to_child_r), os.dup(from_child_w)
-            os.dup2(a, 3)
-            os.dup2(b, 4)
-
-        args = [binary, "--headless=new", "--remote-debugging-pipe", "--no-sandbox", "--no-first-run",
+        # The child's ends must be fds 3 and 4. Not by a preexec_fn: Python code run in the forked child before
+        # its exec can deadlock on a lock another thread of this (threaded) process held at the fork; it hung
+        # the test once in the suite. A fresh interpreter moves them and execs chromium instead, through fds
+        # above 9 first so that neither move overwrites the other's source.
+        hop = ("import fcntl, os, sys; a, b = (fcntl.fcntl(int(x), fcntl.F_DUPFD, 10) for x in sys.argv[1:3]); "
+               "os.dup2(a, 3); os.dup2(b, 4); os.execv(sys.argv[3], sys.argv[3:])")
+        args = [sys.executable, "-c", hop, str(to_child_r), str(from_child_w),
+                binary, "--headless=new", "--remote-debugging-pipe", "--no-sandbox", "--no-first-run",
                 "--no-default-browser-check", "--disable-gpu-sandbox", "--use-angle=swiftshader",
                 "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", f"--window-size={width},{height}",
                 f"--user-data-dir={user_data_dir}", "--disable-extensions", "--disable-background-networking",
                 "--disable-component-update", "--disable-sync", "--metrics-recording-only", "about:blank"]
-        self.proc = subprocess.Popen(args, preexec_fn=fds, pass_fds=(3, 4),  # noqa: PLW1509
+        self.proc = subprocess.Popen(args, pass_fds=(to_child_r, from_child_w),
                                      stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                      stderr=log.open("wb") if log else subprocess.DEVNULL,
                                      start_new_session=True, env={**os.environ, "HOME": str(user_data_dir)})
