@@ -44,12 +44,15 @@ def start_emulator_udp(*args: str, port: int = 0) -> tuple[subprocess.Popen, int
     return proc, int(where.rsplit(":", 1)[1])
 
 
-def stop(proc: subprocess.Popen) -> int:
-    """SIGTERM, then SIGKILL after 5 s; the exit code."""
+def stop(proc: subprocess.Popen, grace_s: float = 20.0) -> int:
+    """SIGTERM, then SIGKILL after grace_s; the exit code (-9 if it had to be killed).
+
+    The grace is generous on purpose: callers assert the exit code a signal gives, not how fast it
+    comes, and a loaded CI machine once took more than 5 s to end a `gcs router`."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGTERM)
         try:
-            proc.wait(5)
+            proc.wait(grace_s)
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()

@@ -12,7 +12,9 @@ import argparse
 import dataclasses
 import ipaddress
 import json
+import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -21,6 +23,8 @@ from typing import Any
 from gcs.errors import GcsError, MissionError
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+WAIT_SLICE_S = 1.0  # the router's main thread wakes this often: a signal that another thread took is seen then
+CLOSE_TIMEOUT_S = 3.0
 LOOPBACK_NAMES = ("localhost",)
 
 
@@ -73,9 +77,28 @@ def router_main(listen: list[str], progress: Callable[[str], None] = print,
                          "(docs/security.md, 'Fleet coordination')")
         progress(f"READY zenoh-router {' '.join(listen)}")
         while True:
-            sleep(3600.0)
+            sleep(WAIT_SLICE_S)
     finally:
-        session.close()
+        if not close_within(session, CLOSE_TIMEOUT_S):
+            print(f"warning: the router's Zenoh session did not close within {CLOSE_TIMEOUT_S:g} s; "
+                  "exiting without waiting for it", file=sys.stderr, flush=True)
+
+
+def close_within(session: Any, timeout_s: float) -> bool:
+    """session.close() in a daemon thread, waited for at most timeout_s; True if it returned (or raised).
+
+    A router asked to stop must stop: a service manager (and the test suite) kills it a few seconds after
+    SIGTERM. Its close once outlasted 5 s in a loaded CI run, and the kill lost the exit code 143."""
+    done = threading.Event()
+
+    def close() -> None:
+        try:
+            session.close()
+        finally:
+            done.set()
+
+    threading.Thread(target=close, name="zenoh-router-close", daemon=True).start()
+    return done.wait(timeout_s)
 
 
 def abort_main(endpoint: str, fleet: str, reason: str, wait_s: float = 1.0,

@@ -116,3 +116,31 @@ def test_one_part_for_the_whole_fleet_flies_it_alone(router, tmp_path):
     assert [v["id"] for v in f["vehicles"]] == ["a1", "b2"]
     assert f["coordination"]["parts_seen"] == []
     assert f["pairs"][0]["measured_truth"]["scaled"] >= 1.0  # both vehicles here: measured as in one process
+
+
+def test_a_router_session_whose_close_hangs_is_left_after_the_timeout_and_one_that_closes_is_waited_for():
+    import threading
+    import time
+
+    from gcs.coordination.commands import close_within
+
+    release = threading.Event()
+
+    class Hangs:
+        def close(self):
+            release.wait(30.0)
+
+    class Closes:
+        closed = False
+
+        def close(self):
+            time.sleep(0.05)
+            self.closed = True
+
+    t0 = time.monotonic()
+    assert close_within(Hangs(), 0.2) is False
+    assert 0.2 <= time.monotonic() - t0 < 5.0
+    release.set()
+    quick = Closes()
+    assert close_within(quick, 5.0) is True
+    assert quick.closed
