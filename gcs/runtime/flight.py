@@ -486,6 +486,11 @@ class FlightRunner:
             return self._finish_landing(t, "interrupted: landed", EXIT_INTERRUPTED)
         if why == "tracking_error":
             trip = self.monitor_trip or {}
+            t, why = self._land_in_order(t)  # a fleet: its own landing steps aside too if a vehicle is below
+            if why == "vehicle":
+                return self._vehicle_abort(t)
+            if why == "stale":
+                return self._failsafe(t)
             t = self._land_now(t, "tracking-error monitor: landing from where the vehicle is")
             return self._finish_landing(
                 t, f"aborted: tracking error {trip.get('error_m', math.nan):.3f} m > flight.max_position_error_m "
@@ -516,9 +521,9 @@ class FlightRunner:
         return cmd
 
     def _land_in_order(self, t: float) -> tuple[float, str | None]:
-        """Landed by a fleet's policy: while another vehicle is below in this one's column, step aside (a
-        horizontal quintic at this height) or hover until it may descend (gcs/runtime/landing_order.py); then
-        return for the straight descent. Waiting is bounded by ``opt.landing_wait_s``, after which it lands
+        """Landed by a fleet's policy, or by its own tracking-error monitor: while another vehicle is below
+        in this one's column, step aside (a horizontal quintic at this height) or hover until it may descend
+        (gcs/runtime/landing_order.py); then return for the straight descent. Waiting is bounded by ``opt.landing_wait_s``, after which it lands
         from where it is and says so. Returns (time, 'stale' | 'vehicle' | None)."""
         guard = self.landing_order
         if guard is None:

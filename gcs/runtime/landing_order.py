@@ -23,8 +23,8 @@ straight down stays in its column (its x, y), and a column is what the others mu
 ``LandingGuard`` answers ``decide(vid)`` from every vehicle's last estimated position in one process, read
 when asked (``positions``: the fleet's watcher sinks keep them, one assignment a tick). It
 covers the vehicles of one ground-station process: the vehicles of other parts of a fleet (gcs/coordination)
-are not in it, and neither is a faulty vehicle's own failsafe landing (a lost link descends open loop),
-though its column is.
+are not in it. The faulty vehicle's own tracking-error landing asks it too (FlightRunner); its other
+failsafes cannot (a lost link descends open loop), though its column is kept clear by the others.
 """
 
 from __future__ import annotations

@@ -3,7 +3,8 @@ column steps aside before it descends, so no vehicle comes down onto another.
 
 The rules on random fleets (hypothesis), then a three-vehicle lockstep flight whose b2 flies 0.6 m above
 a1 the whole time: c3's monitor trips, land_all lands a1 and b2, and b2 first steps aside. Before this,
-b2 came straight down onto a1's spot (0.02 m apart: 0.17 of the separation)."""
+b2 came straight down onto a1's spot (0.02 m apart: 0.17 of the separation). Then the same stack with
+b2 itself the faulty one: its own tracking-error landing steps aside too."""
 
 from __future__ import annotations
 
@@ -191,3 +192,35 @@ def test_a_third_vehicle_in_the_column_waits_for_the_second_to_step_aside(tmp_pa
         assert p[2] <= -0.98
     for a, b in (("a1", "b2"), ("a1", "d4"), ("b2", "d4")):
         assert horizontal_scaled(ends[a], ends[b], RADII) >= 1.0, (a, b)
+
+
+def test_the_faulty_vehicle_itself_steps_aside_before_its_tracking_error_landing(tmp_path):
+    """b2 flies 1.0 m above a1 in a1's column and is pushed down (0.08 N) until its own monitor trips: its
+    tracking-error landing follows the landing order too, so it steps aside instead of coming straight down
+    onto a1's spot (before: 0.02 m from a1 at the floor, 0.17 of the separation)."""
+    text = STACKED.read_text().replace("[[0.02, 0, 0.6], [0.22, 0, 0.6], [0.32, 0, 0.6]]",
+                                       "[[0.02, 0, 1.0], [0.22, 0, 1.0], [0.32, 0, 1.0]]")
+    text = text.replace("    link: {url: 'sitl?force=0.03,0,0'}\n", "")
+    text = text.replace("    system_id: 12\n", "    system_id: 12\n    link: {url: 'sitl?force=0,0,-0.08'}\n")
+    mission = tmp_path / "fleet-3-b2-pushed.yaml"
+    mission.write_text(text)
+    out = tmp_path / "flight"
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(out), "--perfect-sensing",
+                           "--telemetry", "off"], capture_output=True, text=True, timeout=180, check=False)
+    assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr  # b2's tracking-error abort
+    f = json.loads((out / "fleet.json").read_text())
+    assert f["faults"][0]["vehicle"] == "b2"
+    assert [x["above"] for x in f["landing_order"]["sidesteps"]["b2"]] == [["a1"]]
+    b2_summary = json.loads((out / "b2" / "summary.json").read_text())
+    assert b2_summary["exit_reason"].startswith("aborted: tracking error")
+    assert b2_summary["landing"]["touchdown_confirmed"]
+    assert json.loads((out / "a1" / "summary.json").read_text())["exit_reason"] == "interrupted: landed"
+    a1, b2 = _truth(out / "a1"), _truth(out / "b2")
+    assert a1[-1, 3] <= -0.98
+    assert b2[-1, 3] <= -0.98
+    assert horizontal_scaled(a1[-1, 1:4], b2[-1, 1:4], RADII) >= 1.0
+    common, ia, ib = np.intersect1d(np.round(a1[:, 0], 3), np.round(b2[:, 0], 3), return_indices=True)
+    assert len(common) > 100
+    assert scaled(a1[ia, 1:4], b2[ib, 1:4]).min() >= 1.0
+    after = b2[b2[:, 0] > a1[-1, 0]]
+    assert scaled(a1[-1, 1:4], after[:, 1:4]).min() >= 1.0
