@@ -523,8 +523,9 @@ class FlightRunner:
     def _land_in_order(self, t: float) -> tuple[float, str | None]:
         """Landed by a fleet's policy, or by its own tracking-error monitor: while another vehicle is below
         in this one's column, step aside (a horizontal quintic at this height) or hover until it may descend
-        (gcs/runtime/landing_order.py); then return for the straight descent. Waiting is bounded by ``opt.landing_wait_s``, after which it lands
-        from where it is and says so. Returns (time, 'stale' | 'vehicle' | None)."""
+        (gcs/runtime/landing_order.py); then return for the straight descent. Waiting is bounded by
+        ``opt.landing_wait_s``, after which it lands from where it is and says so.
+        Returns (time, 'stale' | 'vehicle' | None)."""
         guard = self.landing_order
         if guard is None:
             return t, None
