@@ -114,6 +114,9 @@ class FleetPart:
         self.agreed_after_s: float | None = None
         self._session: Any = None
         self._decls: list[Any] = []
+        self.landing_peers: Any = None  # gcs/coordination/landing_share.py LandingPeers, once flying
+        self._landing_wake = threading.Event()
+        self._landing_stop = threading.Event()
 
     # ---- session ---------------------------------------------------------------------------------
     def open(self) -> FleetPart:
@@ -128,6 +131,7 @@ class FleetPart:
                 s.declare_subscriber(wire.key(f, "abort"), self._on_abort_frame),
                 s.declare_subscriber(wire.key(f, "tracks", "*"), self._on_tracks),
                 s.declare_subscriber(wire.key(f, "start"), self._on_start),
+                s.declare_subscriber(wire.key(f, "landing", "*"), self._on_landing),
                 s.liveliness().declare_subscriber(wire.key(f, "alive", "*"), self._on_live, history=True),
                 s.liveliness().declare_token(wire.key(f, "alive", self.part_id)),
             ]
@@ -146,6 +150,7 @@ class FleetPart:
     def close(self) -> None:
         self._stop.set()
         self._changed.set()
+        self._stop_landing()
         for t in self._threads:
             t.join(2.0)
         if self._session is None:
@@ -300,6 +305,20 @@ class FleetPart:
             self._tracks[part] = tracks
             self._tracks_cv.notify_all()
 
+    def _on_landing(self, sample: Any) -> None:
+        from gcs.coordination.landing_share import decode_landing
+
+        try:
+            state = decode_landing(sample.payload.to_bytes())
+            if state.part != wire.part_of_key(str(sample.key_expr)):
+                raise wire.WireError("landing part differs from its key")
+        except (wire.WireError, ValueError, TypeError):
+            self.malformed += 1
+            return
+        peers = self.landing_peers
+        if peers is not None:
+            peers.update(state)
+
     def _on_live(self, sample: Any) -> None:
         import zenoh
 
@@ -320,6 +339,8 @@ class FleetPart:
             self._gone.add(part)
             hello = self._hellos.pop(part, None)
         self._changed.set()
+        if self.landing_peers is not None:
+            self.landing_peers.drop(part)  # its vehicles stay columns to keep out of; its claim ends
         if self.remote is None or not self.remote.drop(part):
             return  # before the flight (its vehicles are simply missing), or after its vehicles ended
         vehicles = ",".join(hello.vehicles) if hello else "?"
@@ -418,6 +439,48 @@ class FleetPart:
         if self.remote is not None:
             self.remote.local_floor(math.inf, active=False)
 
+    def share_landing(self, positions: Callable[[], dict[str, Any]]) -> Any:
+        """After ``agree``: the other parts' side of the landing order (LandingPeers, for LandingGuard's
+        ``peers``), and a thread that publishes this part's vehicles' positions (``positions()``: vehicle id
+        -> Seen) and its step-aside slot every LANDING_PERIOD_S and at once when the slot changes, until
+        ``finish``."""
+        from gcs.coordination.landing_share import LANDING_PERIOD_S, LandingPeers, encode_landing
+
+        parts = {p["part"]: tuple(p["vehicles"]) for p in self.parts_seen}
+        peers = LandingPeers(self.part_id, parts, wake=self._landing_wake.set, monotonic=self._mono)
+        pub = self._session.declare_publisher(wire.key(self.fleet, "landing", self.part_id),
+                                              congestion_control=self._block, express=True)
+        self._decls.append(pub)
+
+        def loop() -> None:
+            seq = 0
+            while True:
+                stopping = self._landing_stop.is_set()
+                seq += 1
+                try:
+                    pub.put(encode_landing(peers.state(seq, positions())))
+                except Exception as exc:  # the router is gone: the tokens tell the other parts
+                    if len(self.publish_errors) < 10:
+                        self.publish_errors.append(f"landing: {type(exc).__name__}: {str(exc)[:200]}")
+                if stopping:
+                    return
+                self._landing_wake.wait(LANDING_PERIOD_S)
+                self._landing_wake.clear()
+
+        t = threading.Thread(target=loop, name="gcs-coord-landing", daemon=True)
+        t.start()
+        self._landing_thread = t
+        self.landing_peers = peers
+        return peers
+
+    def _stop_landing(self) -> None:
+        t = getattr(self, "_landing_thread", None)
+        if t is not None:
+            self._landing_stop.set()
+            self._landing_wake.set()
+            t.join(2.0)
+            self._landing_thread = None
+
     def finish(self, watches: dict[str, Any] | None = None, wait_s: float | None = None) -> None:
         """This part's vehicles are done: later aborts and lost parts no longer reach the flight. With
         watches (vehicle id -> VehicleWatch): publish their tracks, then wait up to wait_s for the other
@@ -426,6 +489,7 @@ class FleetPart:
 
         with self._lock:
             self._on_abort = None
+        self._stop_landing()  # its last positions out (the vehicles ended: landed where they are)
         self._set_state("done")
         if watches is None or self._session is None:
             return

@@ -11,6 +11,8 @@ Keys, per fleet (``<fleet>`` is the fleet's name, ``<part>`` a part's id, both `
     flatgcs/fleet/v1/<fleet>/abort          JSON, a vehicle's fault or a user's abort
     flatgcs/fleet/v1/<fleet>/start          JSON, the real-time start instant (UNIX time)
     flatgcs/fleet/v1/<fleet>/tracks/<part>  JSON, once at the end: its vehicles' estimated tracks
+    flatgcs/fleet/v1/<fleet>/landing/<part> JSON, 20 Hz while flying: its vehicles' positions, its step-aside
+                                            slot (gcs/coordination/landing_share.py)
     flatgcs/fleet/v1/<fleet>/alive/<part>   liveliness token, held while the part runs
 """
 
@@ -50,8 +52,8 @@ def key(fleet: str, kind: str, part: str | None = None) -> str:
     root = fleet_root(fleet)
     if kind in ("abort", "start"):
         return f"{root}/{kind}"
-    if kind not in ("hello", "clock", "alive", "tracks"):
-        raise ValueError(f"kind {kind!r} is not hello, clock, alive, tracks, abort or start")
+    if kind not in ("hello", "clock", "alive", "tracks", "landing"):
+        raise ValueError(f"kind {kind!r} is not hello, clock, alive, tracks, landing, abort or start")
     return f"{root}/{kind}/{part if part == '*' else check_id(part or '', 'part id')}"
 
 

@@ -229,7 +229,8 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
     def positions() -> dict[str, Seen]:
         return {v: s for v, w in watches.items() if (s := w.seen()) is not None}
 
-    guard = LandingGuard(fleet.settings.separation_m, positions)  # policy and Ctrl-C landings, not onto another
+    peers = part.share_landing(positions) if part is not None else None  # the other parts' vehicles too
+    guard = LandingGuard(fleet.settings.separation_m, positions, peers=peers)  # landings, not onto another
     summaries: dict[str, dict[str, Any]] = {}
     errors: dict[str, str] = {}
     folders = {v: folder / v for v in ids}

@@ -22,8 +22,9 @@ straight down stays in its column (its x, y), and a column is what the others mu
 
 ``LandingGuard`` answers ``decide(vid)`` from every vehicle's last estimated position in one process, read
 when asked (``positions``: the fleet's watcher sinks keep them, one assignment a tick). It
-covers the vehicles of one ground-station process: the vehicles of other parts of a fleet (gcs/coordination)
-are not in it. The faulty vehicle's own tracking-error landing asks it too (FlightRunner); its other
+covers the vehicles of one ground-station process, and with ``peers`` (gcs/coordination/landing_share.py)
+the other parts' of a coordinated fleet too: their positions, and a claim that keeps one step aside at a
+time across parts. The faulty vehicle's own tracking-error landing asks it too (FlightRunner); its other
 failsafes cannot (a lost link descends open loop), though its column is kept clear by the others.
 """
 
@@ -33,6 +34,7 @@ import math
 import threading
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from typing import Protocol
 
 Vec3 = tuple[float, float, float]
 Vec2 = tuple[float, float]
@@ -142,18 +144,36 @@ def landing_move(vid: str, seen: Mapping[str, Seen], radii: Vec3, stepping: str 
     return Sidestep(target, below)
 
 
+class Peers(Protocol):
+    """The other ground-station parts of a fleet, as the guard needs them (gcs/coordination/landing_share.py)."""
+
+    window_s: float
+    claims_won: int
+    claims_withdrawn: int
+
+    def seen(self) -> Mapping[str, Seen]: ...
+    def unheard(self) -> list[str]: ...
+    def busy(self) -> list[tuple[str, str]]: ...
+    def announce(self, stepping: str | None, claim: str | None) -> None: ...
+    def now(self) -> float: ...
+    def report(self) -> dict[str, object]: ...
+
+
 class LandingGuard:
     """``decide(vid)`` under one lock, from ``positions()`` (every vehicle of this process seen so far: its
     last estimated position, and whether it still flies; a vehicle whose flight ended stays where it was
     last seen), with at most one vehicle stepping aside at a time (``done(vid)`` when its move ends)."""
 
     def __init__(self, radii: Vec3, positions: Callable[[], Mapping[str, Seen]], clearance: float = CLEARANCE,
-                 max_step_m: float = MAX_STEP_M) -> None:
+                 max_step_m: float = MAX_STEP_M, peers: Peers | None = None) -> None:
         self.radii = (float(radii[0]), float(radii[1]), float(radii[2]))
         self.positions = positions
         self.clearance = clearance
         self.max_step_m = max_step_m
+        self.peers = peers  # the other ground-station parts (gcs/coordination/landing_share.py), or None
         self._stepping: str | None = None
+        self._claiming: str | None = None  # with peers: the vehicle holding a claim, and since when
+        self._claim_t = 0.0
         self._lock = threading.Lock()
         self.sidesteps: dict[str, list[dict[str, object]]] = {}  # per vehicle, for the records
 
@@ -162,7 +182,17 @@ class LandingGuard:
             seen = dict(self.positions())
             if vid not in seen:
                 return Descend()
-            move = landing_move(vid, seen, self.radii, self._stepping, self.clearance, self.max_step_m)
+            held = self._stepping or self._claiming
+            if self.peers is not None:
+                unheard = self.peers.unheard()
+                if unheard:  # a part whose vehicles' columns are not known yet: nothing is safe
+                    return Wait(f"no positions yet from part(s) {', '.join(unheard)}")
+                seen = {**self.peers.seen(), **seen}
+                if held is None:  # another part's step aside (or claim) first: no target to search for
+                    held = next((f"{v} (another part)" for v, _ in self.peers.busy()), None)
+            move = landing_move(vid, seen, self.radii, held, self.clearance, self.max_step_m)
+            if self.peers is not None:
+                move = self._across_parts(vid, move, self.peers)
             if isinstance(move, Sidestep):
                 self._stepping = vid
                 p = seen[vid].p_W
@@ -170,16 +200,55 @@ class LandingGuard:
                     {"from_m": list(p), "to_xy_m": list(move.target_xy), "above": list(move.above)})
             return move
 
+    def _across_parts(self, vid: str, move: LandingMove, peers: Peers) -> LandingMove:
+        """A step aside across parts: claim, hold the claim for peers.window_s, and step aside only if no
+        other part claimed a lower vehicle id meanwhile (module docstring of gcs/coordination/landing_share.py)."""
+        if not isinstance(move, Sidestep):
+            if self._claiming == vid:  # no longer needed, or no clear spot any more: withdraw
+                self._claiming = None
+                peers.announce(None, None)
+            return move
+        busy = peers.busy()
+        stepping = [v for v, what in busy if what == "stepping"]
+        if stepping:
+            if self._claiming == vid:
+                self._claiming = None
+                peers.claims_withdrawn += 1
+                peers.announce(None, None)
+            return Wait(f"{stepping[0]} (another part) is stepping aside first")
+        if self._claiming != vid:
+            if busy:
+                return Wait(f"{busy[0][0]} (another part) claims the next step aside")
+            self._claiming, self._claim_t = vid, peers.now()
+            peers.announce(None, vid)
+            return Wait("claiming the next step aside across the fleet's parts")
+        if peers.now() - self._claim_t < peers.window_s:
+            return Wait("claiming the next step aside across the fleet's parts")
+        lower = [v for v, _ in busy if v < vid]
+        if lower:
+            self._claiming = None
+            peers.claims_withdrawn += 1
+            peers.announce(None, None)
+            return Wait(f"{lower[0]} (another part) claimed the step aside first")
+        self._claiming = None
+        peers.claims_won += 1
+        peers.announce(vid, None)
+        return move
+
     def done(self, vid: str) -> None:
         with self._lock:
             if self._stepping == vid:
                 self._stepping = None
+                if self.peers is not None:
+                    self.peers.announce(None, None)
 
     def report(self) -> dict[str, object]:
-        """For fleet.json ``landing_order``: the clearance and every step aside, per vehicle."""
+        """For fleet.json ``landing_order``: the clearance and every step aside, per vehicle (with peers: the
+        cross-part figures under ``across_parts``, else null)."""
         with self._lock:
             return {"clearance_scaled": self.clearance, "max_step_m": self.max_step_m,
-                    "sidesteps": {k: list(v) for k, v in self.sidesteps.items()}}
+                    "sidesteps": {k: list(v) for k, v in self.sidesteps.items()},
+                    "across_parts": self.peers.report() if self.peers is not None else None}
 
 
 class LandingView:

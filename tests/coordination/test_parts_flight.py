@@ -33,18 +33,22 @@ def _spam(endpoint: str, stop: threading.Event) -> None:
     import zenoh
 
     from gcs.coordination import wire
+    from gcs.coordination.landing_share import LandingState, encode_landing
     from gcs.coordination.part import zenoh_client_json5
+    from gcs.runtime.landing_order import Seen
 
     ghost = wire.encode_hello(wire.Hello("zz-000000", ("b2",), "0" * 64, "0.0.0", "agreed"))
     session = zenoh.open(zenoh.Config.from_json5(zenoh_client_json5(endpoint)))
     try:
-        keys = [wire.key("fleet-2-short", k, "zz-000000") for k in ("hello", "clock", "tracks")]
+        keys = [wire.key("fleet-2-short", k, "zz-000000") for k in ("hello", "clock", "tracks", "landing")]
         keys.append(wire.key("fleet-2-short", "abort"))
+        ghost_landing = encode_landing(LandingState("zz-000000", 1, {"b2": Seen((0.0, 0.0, 0.0), True)}, "b2"))
         while not stop.wait(0.05):
             for k in keys:
                 for junk in JUNK:
                     session.put(k, junk)
             session.put(keys[0], ghost)
+            session.put(keys[3], ghost_landing)  # a part nobody agreed with, claiming b2: ignored
     finally:
         session.close()
 
@@ -83,6 +87,9 @@ def test_two_parts_agree_on_one_digest_and_both_complete(two_parts):
         assert c["aborts_received"] == []
         assert c["parts_lost"] == []
         assert c["malformed_frames"] > 0  # the junk frames were seen, counted and dropped
+        across = f["landing_order"]["across_parts"]
+        assert across["states_ignored"] > 0  # the ghost part's landing states, not believed
+        assert across["remote_vehicles_seen"] == [other]
         assert len(c["digest"]) == 64
         # only this part's vehicle has a folder; the other's plan is the other part's
         assert (base / ("a" if mine == "a1" else "b") / mine / "summary.json").exists()

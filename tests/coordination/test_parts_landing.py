@@ -1,0 +1,87 @@
+"""The landing order across ground-station parts, flown: two `gcs fly --vehicles --coordinate` processes and
+a `gcs router` on loopback (gcs/coordination/landing_share.py). A vehicle with another part's vehicle below
+it in its column steps aside before it comes down, and two vehicles of different parts that both must step
+aside do it one after the other. Before, each part ordered only its own vehicles: b2 came straight down onto
+a1's spot (0.17 of the separation)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from gcs.runtime.landing_order import horizontal_scaled
+from tests.coordination.conftest import finish, start_part
+
+STACKED = Path(__file__).parents[1] / "fleet" / "data" / "fleet-3-stacked.yaml"
+RADII = (0.12, 0.12, 0.3)
+
+
+def load(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def end_of(folder: Path) -> np.ndarray:
+    return np.loadtxt(folder / "truth.csv", delimiter=",", skiprows=1)[-1, 1:4]
+
+
+def sidestep_spans(folder: Path) -> list[tuple[float, float]]:
+    """(start, end) vehicle times of each sidestep phase in a vehicle's events."""
+    phases = [(e["t_s"], e["message"]) for e in map(json.loads, (folder / "events.jsonl").read_text().splitlines())
+              if e["kind"] == "phase"]
+    return [(t, phases[k + 1][0]) for k, (t, m) in enumerate(phases) if m == "sidestep" and k + 1 < len(phases)]
+
+
+def test_a_vehicle_above_another_parts_vehicle_steps_aside_before_it_lands(router, tmp_path):
+    a = start_part(STACKED, "a1,c3", router, tmp_path / "a")  # c3 pushed until its monitor trips
+    b = start_part(STACKED, "b2", router, tmp_path / "b")  # b2 0.6 m above a1, in a1's column
+    (ca, oa, ea), (cb, ob, eb) = finish(a, 180), finish(b, 180)
+    assert ca == 5, oa[-1500:] + ea  # c3's tracking-error abort
+    assert cb == 130, ob[-1500:] + eb  # b2 landed by the fleet's policy
+    fa, fb = load(tmp_path / "a" / "fleet.json"), load(tmp_path / "b" / "fleet.json")
+    lb = fb["landing_order"]
+    assert [x["above"] for x in lb["sidesteps"]["b2"]] == [["a1"]]  # a1 is the other part's
+    assert lb["across_parts"]["remote_vehicles_seen"] == ["a1", "c3"]
+    assert lb["across_parts"]["claims_won"] == 1
+    assert lb["across_parts"]["states_received"] > 10
+    assert fa["landing_order"]["sidesteps"] == {}
+    assert fa["landing_order"]["across_parts"]["remote_vehicles_seen"] == ["b2"]
+    for part, vid in (("a", "a1"), ("b", "b2")):
+        assert load(tmp_path / part / vid / "summary.json")["landing"]["touchdown_confirmed"]
+    pa, pb = end_of(tmp_path / "a" / "a1"), end_of(tmp_path / "b" / "b2")
+    assert pa[2] <= -0.98
+    assert pb[2] <= -0.98
+    assert horizontal_scaled(pa, pb, RADII) >= 1.0
+
+
+def test_two_parts_vehicles_that_both_must_step_aside_go_one_after_the_other(router, tmp_path):
+    text = STACKED.read_text().replace("[[0.02, 0, 0.6], [0.22, 0, 0.6], [0.32, 0, 0.6]]",
+                                       "[[0.02, 0, 0.5], [0.22, 0, 0.5], [0.32, 0, 0.5]]")
+    text = text.replace("  - id: c3\n", """  - id: d4
+    system_id: 14
+    waypoints:
+      positions_m: [[-0.02, 0, 1.0], [0.18, 0, 1.0], [0.28, 0, 1.0]]
+      times_s: [0, 3, 6]
+  - id: c3\n""")
+    mission = tmp_path / "fleet-4-stacked.yaml"
+    mission.write_text(text)
+    a = start_part(mission, "a1,c3,d4", router, tmp_path / "a")  # d4 above b2 above a1
+    b = start_part(mission, "b2", router, tmp_path / "b")
+    (ca, oa, ea), (cb, ob, eb) = finish(a, 180), finish(b, 180)
+    assert ca == 5, oa[-1500:] + ea
+    assert cb == 130, ob[-1500:] + eb
+    fa, fb = load(tmp_path / "a" / "fleet.json"), load(tmp_path / "b" / "fleet.json")
+    assert sorted(fa["landing_order"]["sidesteps"]) == ["d4"]
+    assert sorted(fb["landing_order"]["sidesteps"]) == ["b2"]
+    # one after the other on the parts' common lockstep clock
+    (d4,), (b2,) = sidestep_spans(tmp_path / "a" / "d4"), sidestep_spans(tmp_path / "b" / "b2")
+    assert d4[1] <= b2[0] or b2[1] <= d4[0], (d4, b2)
+    waited = [e for e in ((tmp_path / "a" / "d4" / "events.jsonl").read_text(),
+                          (tmp_path / "b" / "b2" / "events.jsonl").read_text()) if "(another part)" in e]
+    assert waited  # the second one waited for the first: another part's step aside or claim
+    ends = {v: end_of(tmp_path / p / v) for p, v in (("a", "a1"), ("b", "b2"), ("a", "d4"))}
+    for v, p in ends.items():
+        assert p[2] <= -0.98, v
+    for x, y in (("a1", "b2"), ("a1", "d4"), ("b2", "d4")):
+        assert horizontal_scaled(ends[x], ends[y], RADII) >= 1.0, (x, y)
