@@ -56,16 +56,7 @@ def test_a_vehicle_above_another_parts_vehicle_steps_aside_before_it_lands(route
 
 
 def test_two_parts_vehicles_that_both_must_step_aside_go_one_after_the_other(router, tmp_path):
-    text = STACKED.read_text().replace("[[0.02, 0, 0.6], [0.22, 0, 0.6], [0.32, 0, 0.6]]",
-                                       "[[0.02, 0, 0.5], [0.22, 0, 0.5], [0.32, 0, 0.5]]")
-    text = text.replace("  - id: c3\n", """  - id: d4
-    system_id: 14
-    waypoints:
-      positions_m: [[-0.02, 0, 1.0], [0.18, 0, 1.0], [0.28, 0, 1.0]]
-      times_s: [0, 3, 6]
-  - id: c3\n""")
-    mission = tmp_path / "fleet-4-stacked.yaml"
-    mission.write_text(text)
+    mission = STACKED.with_name("fleet-4-stacked.yaml")
     a = start_part(mission, "a1,c3,d4", router, tmp_path / "a")  # d4 above b2 above a1
     b = start_part(mission, "b2", router, tmp_path / "b")
     (ca, oa, ea), (cb, ob, eb) = finish(a, 180), finish(b, 180)

@@ -165,16 +165,7 @@ def test_a_third_vehicle_in_the_column_waits_for_the_second_to_step_aside(tmp_pa
     """d4 above b2 above a1: one of b2 and d4 steps aside while the other hovers (`waiting to land`; which one
     goes first is the order their threads ask in), then the other steps aside too, and all three come down out
     of each other's columns."""
-    text = STACKED.read_text().replace("[[0.02, 0, 0.6], [0.22, 0, 0.6], [0.32, 0, 0.6]]",
-                                       "[[0.02, 0, 0.5], [0.22, 0, 0.5], [0.32, 0, 0.5]]")
-    text = text.replace("  - id: c3\n", """  - id: d4
-    system_id: 14
-    waypoints:
-      positions_m: [[-0.02, 0, 1.0], [0.18, 0, 1.0], [0.28, 0, 1.0]]
-      times_s: [0, 3, 6]
-  - id: c3\n""")
-    mission = tmp_path / "fleet-4-stacked.yaml"
-    mission.write_text(text)
+    mission = STACKED.with_name("fleet-4-stacked.yaml")
     out = tmp_path / "flight"
     proc = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(mission), "--out", str(out), "--perfect-sensing",
                            "--telemetry", "off"], capture_output=True, text=True, timeout=180, check=False)
