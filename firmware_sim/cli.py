@@ -60,6 +60,7 @@ class RunOptions:
     crtp_udp: str | None = None  # HOST:PORT: speak CRTP over UDP (cflib's udp:// driver) instead of MAVLink
     setpoint_log: str | None = None  # CSV of every setpoint received, CLOCK_MONOTONIC stamped
     key_file: str | None = None  # MAVLink 2 signing key (mode 0600)
+    key_ephemeral: bool = False  # the key lives for this run only: keep no timestamp file next to it
     insecure: bool = False  # no key: accept unsigned commands (else a generated key)
     sysid: int = 1  # the vehicle's MAVLink system id (a fleet gives each vehicle its own)
 
@@ -199,6 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="MAVLink 2 signing key (32 bytes, mode 0600, e.g. from `gcs keygen`): sign all output, "
                         "refuse unsigned or badly signed input (docs/security.md); without it a key is generated "
                         "and its path printed on stderr")
+    p.add_argument("--key-ephemeral", action="store_true",
+                   help="the --key-file key is for this run only (gcs fly's per-flight key): keep its signing "
+                        "timestamps in memory, write no timestamp file next to it")
     p.add_argument("--insecure", action="store_true",
                    help="no signing: accept unsigned commands from any local process (needed with --crtp-udp)")
     p.add_argument("--attitude-quaternion-hz", type=float, default=None,
@@ -256,6 +260,8 @@ def parse_args(argv: list[str] | None) -> RunOptions:
     a.mode = a.mode or "lockstep"
     if a.insecure and a.key_file is not None:
         raise UsageError("--insecure turns signing off but --key-file turns it on; drop one of them")
+    if a.key_ephemeral and a.key_file is None:
+        raise UsageError("--key-ephemeral says how to keep the --key-file key; give --key-file PATH or drop it")
     if a.crtp_udp is not None and not a.insecure:
         raise UsageError("--crtp-udp speaks CRTP, which has no signing: add --insecure to accept its unsigned "
                          "commands")
@@ -291,8 +297,8 @@ def parse_args(argv: list[str] | None) -> RunOptions:
                       a.serial, a.baud, a.serial_queue_bytes, a.crtp_udp)
     if not 1 <= a.sysid <= 255:
         raise UsageError(f"--sysid {a.sysid}: a MAVLink system id is 1..255")
-    return dataclasses.replace(opts, key_file=a.key_file, setpoint_log=a.setpoint_log, insecure=a.insecure,
-                               sysid=a.sysid)
+    return dataclasses.replace(opts, key_file=a.key_file, key_ephemeral=a.key_ephemeral,
+                               setpoint_log=a.setpoint_log, insecure=a.insecure, sysid=a.sysid)
 
 
 def run(opts: RunOptions) -> int:
@@ -300,7 +306,7 @@ def run(opts: RunOptions) -> int:
     if opts.crtp_udp is not None:
         return run_crtp(opts)
     try:
-        key = open_vehicle_key(opts.key_file, opts.insecure, sysid=opts.sysid)
+        key = open_vehicle_key(opts.key_file, opts.insecure, sysid=opts.sysid, ephemeral=opts.key_ephemeral)
     except KeyFileError as e:
         raise UsageError(f"--key-file: {e}") from None
     try:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from protocols.signing import SigningState, write_key_file
+from protocols.signing import SigningState, read_key_file, write_key_file
 
 GENERATED_KEY_NAME = "vehicle.key"
 
@@ -45,9 +45,15 @@ class VehicleKey:
             self.generated_dir = None
 
 
-def open_vehicle_key(key_file: str | None, insecure: bool, sysid: int = 1, compid: int = 1) -> VehicleKey:
-    """The key to sign with (KeyFileError from a bad ``key_file``); a generated one if neither is given."""
+def open_vehicle_key(key_file: str | None, insecure: bool, sysid: int = 1, compid: int = 1,
+                     ephemeral: bool = False) -> VehicleKey:
+    """The key to sign with (KeyFileError from a bad ``key_file``); a generated one if neither is given.
+    ``ephemeral``: the key_file's key lives for this run only (gcs fly's per-flight key, in the ground
+    station's private folder): its timestamps stay in memory and nothing is written next to it (the ground
+    station removes that folder when it ends, and a file written there meanwhile broke its removal)."""
     if key_file is not None:
+        if ephemeral:
+            return VehicleKey(SigningState(read_key_file(key_file), 0, None, "ephemeral"), Path(key_file))
         return VehicleKey(SigningState.from_key_file(key_file, sysid, compid), Path(key_file))
     if insecure:
         return VehicleKey(None)

@@ -46,6 +46,7 @@ class SitlOptions:
     start_position: tuple[float, float, float] = (0.0, 0.0, 1.0)  # world z-up, m
     truth_log: str | None = None  # ground-truth CSV path
     key_file: str | None = None  # MAVLink 2 signing key file (mode 0600) given to the emulator (--key-file)
+    key_ephemeral: bool = False  # that key is this flight's own (--key-ephemeral: no timestamp file next to it)
     vehicle: str | None = None  # vehicle profile (--vehicle); None: the emulator's default, paper-2017
     physics: tuple[tuple[str, str], ...] = ()  # (URL option, value) for battery, mass, disturbances (--NAME VALUE)
     extra_args: tuple[str, ...] = ()  # appended verbatim to the command line
@@ -119,6 +120,8 @@ class SitlOptions:
             args += ["--truth-log", str(self.truth_log)]
         if self.key_file is not None:  # a path, never the key itself: the command line is visible in ps
             args += ["--key-file", str(self.key_file)]
+            if self.key_ephemeral:
+                args += ["--key-ephemeral"]
         else:  # an unsigned flight was asked for (gcs fly --unsigned): the emulator is told so explicitly
             args += ["--insecure"]
         if self.vehicle is not None:

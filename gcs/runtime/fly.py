@@ -275,6 +275,7 @@ def _fly(request: FlyRequest, progress: Callable[[str], None], tmp: Path, slot: 
             extra_args=("--floor-z", repr(floor_z), f"--anchors={anchors_arg(mission.room.anchors_W)}",
                         *(("--sysid", str(slot.system_id)) if slot is not None and slot.system_id else ())),
             key_file=str(key_for_vehicle) if key_for_vehicle is not None else None,
+            key_ephemeral=key_for_vehicle is not None and key_for_vehicle.parent == tmp,  # this flight's own key
             vehicle=mission.vehicle.profile,  # the emulated vehicle is the mission's unless the URL says vehicle=
             cpus=request.emulator_cpus,  # a real-time fleet with --loop-cpu: off the ground station's CPU
         ).with_url_options(spec.options, url)

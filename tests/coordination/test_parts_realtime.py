@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from tests.coordination.conftest import SHORT, finish, start_part, until_tracking
+from tests.realtime_slot import one_realtime_fleet
 
 PERIOD_S = 0.01  # fleet-2-short flies at 100 Hz
 
@@ -32,9 +33,10 @@ def first_deadline_unix_s(f: dict) -> dict[str, float]:
 @pytest.fixture(scope="module")
 def rt_parts(router, tmp_path_factory):
     base = tmp_path_factory.mktemp("rt-parts")
-    a = start_part(SHORT, "a1", router, base / "a", "--realtime")
-    b = start_part(SHORT, "b2", router, base / "b", "--realtime")
-    return finish(a), finish(b), base
+    with one_realtime_fleet():
+        a = start_part(SHORT, "a1", router, base / "a", "--realtime")
+        b = start_part(SHORT, "b2", router, base / "b", "--realtime")
+        return finish(a), finish(b), base
 
 
 def test_two_real_time_parts_start_at_one_instant_and_both_complete(rt_parts):
@@ -84,7 +86,7 @@ def test_the_parts_first_ticks_fall_within_one_period_across_processes(rt_parts)
     assert abs(da["a1"] - db["b2"]) <= PERIOD_S + 1e-3
 
 
-def test_a_killed_real_time_part_counts_as_a_fault_and_the_other_part_lands(router, tmp_path):
+def test_a_killed_real_time_part_counts_as_a_fault_and_the_other_part_lands(router, tmp_path, realtime_machine):
     a = start_part(SHORT, "a1", router, tmp_path / "a", "--realtime")
     b = start_part(SHORT, "b2", router, tmp_path / "b", "--realtime")
     until_tracking(b, "b2")  # b2 is tracking its plan: kill its ground station (its emulator dies with it)

@@ -31,6 +31,7 @@ from gcs.runtime.fleet_realtime import (
 )
 from gcs.runtime.verdict import loop_warning
 from tests.fleet.fleet_files import fault_fleet
+from tests.realtime_slot import one_realtime_fleet
 
 RT = Path(__file__).parent / "data" / "fleet-2-rt.yaml"
 
@@ -70,7 +71,8 @@ def _check_loop_figures(f: dict, out: Path) -> None:
 @pytest.fixture(scope="module")
 def rt2(tmp_path_factory):
     out = tmp_path_factory.mktemp("rt2") / "flight"
-    return run_fly(RT, out), out
+    with one_realtime_fleet():
+        return run_fly(RT, out), out
 
 
 def test_a_two_vehicle_fleet_flies_in_real_time_with_per_vehicle_jitter_figures(rt2):
@@ -125,7 +127,7 @@ def test_every_timeline_begins_at_the_shared_fleet_tick_on_its_own_grid(rt2):
     assert start["spread_ms"] >= 0.0
 
 
-def test_a_monitor_trip_in_real_time_lands_that_vehicle_and_land_all_lands_the_other(tmp_path):
+def test_a_monitor_trip_in_real_time_lands_that_vehicle_and_land_all_lands_the_other(tmp_path, realtime_machine):
     out = tmp_path / "flight"
     proc = run_fly(fault_fleet(RT, tmp_path, "land_all", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr  # the tracking-error abort's exit code
@@ -147,7 +149,7 @@ def test_a_monitor_trip_in_real_time_lands_that_vehicle_and_land_all_lands_the_o
     _check_loop_figures(f, out)
 
 
-def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path):
+def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path, realtime_machine):
     out = tmp_path / "flight"
     proc = run_fly(fault_fleet(RT, tmp_path, "continue", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
@@ -160,7 +162,7 @@ def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path):
     assert f["verdict"] == "not completed"
 
 
-def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tmp_path):
+def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tmp_path, realtime_machine):
     out = tmp_path / "flight"
     proc = run_fly(fault_fleet(RT, tmp_path, "hold", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
@@ -177,7 +179,8 @@ def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tm
     assert a1["exit_reason"].startswith("interrupted")
 
 
-def test_an_emulator_killed_in_real_time_fails_that_vehicle_and_land_all_lands_the_other(tmp_path):
+def test_an_emulator_killed_in_real_time_fails_that_vehicle_and_land_all_lands_the_other(tmp_path,
+                                                                                          realtime_machine):
     import os
     import re
     import signal
@@ -207,7 +210,7 @@ def test_an_emulator_killed_in_real_time_fails_that_vehicle_and_land_all_lands_t
     assert a1["phases_s"]["track"][1] < 3.0
 
 
-def test_a_second_ctrl_c_still_leaves_fleet_json_with_each_vehicles_last_record(tmp_path):
+def test_a_second_ctrl_c_still_leaves_fleet_json_with_each_vehicles_last_record(tmp_path, realtime_machine):
     import re
     import signal
 

@@ -124,7 +124,7 @@ def _allowed(pid: int, tid: int | None = None) -> str:
 
 
 @two_cpus
-def test_a_real_time_fleet_on_a_cpu_of_its_own(tmp_path):
+def test_a_real_time_fleet_on_a_cpu_of_its_own(tmp_path, realtime_machine):
     """The 2-vehicle real-time fleet with --loop-cpu: while it flies, its loops' thread and its vehicles'
     threads are on that CPU and both emulators on the others; it completes; fleet.json says where it ran."""
     cpu = CPUS[0]

@@ -88,3 +88,30 @@ def test_the_printed_key_path_flies_a_signed_mission(tmp_path):
     assert s["link_stats"]["signing"]["refused"] == 0
     assert stats["sig_refused"] == 0
     assert stats["signing"]["goodsig"] == s["link_stats"]["frames_out"]
+
+
+def test_an_ephemeral_key_file_gets_no_timestamp_file_next_to_it_and_a_kept_one_does(tmp_path):
+    """gcs fly's per-flight key lives in its private folder, which it removes at the end: the emulator given
+    it with --key-ephemeral writes nothing there (a timestamp file written while the folder was removed once
+    broke the removal, with a traceback, after a second Ctrl-C). A kept key still gets its timestamp file."""
+    from protocols.signing import write_key_file
+    from tests.processes import start_emulator
+
+    for ephemeral in (True, False):
+        folder = tmp_path / ("ephemeral" if ephemeral else "kept")
+        folder.mkdir()
+        key = folder / "sitl.key"
+        write_key_file(key)
+        proc, _where = start_emulator("--listen", "udpin:127.0.0.1:0", "--key-file", str(key),
+                                      *(("--key-ephemeral",) if ephemeral else ()))
+        assert stop_with_stats(proc) is not None
+        assert proc.returncode == 0
+        names = sorted(p.name for p in folder.iterdir())
+        assert names == (["sitl.key"] if ephemeral else ["sitl.key", "sitl.key.ts-1-1.json"]), names
+
+
+def test_key_ephemeral_without_a_key_file_is_a_one_line_error():
+    proc = subprocess.run([sys.executable, "-m", "firmware_sim", "--listen", "udpin:127.0.0.1:0", "--key-ephemeral"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60, check=False)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1].endswith("give --key-file PATH or drop it")

@@ -269,6 +269,7 @@ def test_sitl_signs_by_default_with_an_ephemeral_key_that_leaves_no_trace(tmp_pa
     assert sig["goodsig"] == s["link_stats"]["frames_in"] > 2000
     assert sig["refused"] == 0
     assert sig["vehicle"]["goodsig"] == s["link_stats"]["frames_out"]  # the emulator checked every frame
+    assert sig["vehicle"]["key_source"] == "ephemeral"  # --key-ephemeral: it wrote nothing next to the key
     assert sig["vehicle_refused"] == 0
     assert list(tmpdir.iterdir()) == []  # the key (and its folder) are gone
     vf = s["vehicle_frames"]  # the emulator's own counts, in summary.json
@@ -284,6 +285,8 @@ def test_unsigned_sitl_on_request_and_key_path_not_key_on_the_command_line(tmp_p
 
     argv = SitlOptions(key_file="/x/y.key").argv()
     assert argv[-2:] == ["--key-file", "/x/y.key"]
+    assert SitlOptions(key_file="/x/y.key", key_ephemeral=True).argv()[-3:] == ["--key-file", "/x/y.key",
+                                                                              "--key-ephemeral"]
     out = tmp_path / "f"
     proc = subprocess.run(
         [sys.executable, "-m", "gcs.cli", "fly", "missions/paper.yaml", "--out", str(out), "--perfect-sensing",
