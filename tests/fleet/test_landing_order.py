@@ -192,7 +192,7 @@ def test_a_third_vehicle_in_the_column_waits_for_the_second_to_step_aside(tmp_pa
 def test_the_faulty_vehicle_itself_steps_aside_before_its_tracking_error_landing(tmp_path):
     """b2 flies 1.0 m above a1 in a1's column and is pushed down (0.08 N) until its own monitor trips: its
     tracking-error landing follows the landing order too, so it steps aside instead of coming straight down
-    onto a1's spot (before: 0.02 m from a1 at the floor, 0.17 of the separation)."""
+    onto a1's spot (before: 0.036 m from a1 on the floor, 0.18 of the separation at the closest)."""
     text = STACKED.read_text().replace("[[0.02, 0, 0.6], [0.22, 0, 0.6], [0.32, 0, 0.6]]",
                                        "[[0.02, 0, 1.0], [0.22, 0, 1.0], [0.32, 0, 1.0]]")
     text = text.replace("    link: {url: 'sitl?force=0.03,0,0'}\n", "")
