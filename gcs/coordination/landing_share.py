@@ -5,7 +5,8 @@ A part's LandingGuard sees its own vehicles only. ``LandingPeers`` (its ``peers`
 - **Positions.** Every part publishes its vehicles' last estimated positions (``Seen``) and the state of its
   one step-aside slot, every LANDING_PERIOD_S and at once when the slot changes (key ``.../landing/<part>``).
   A part lost while flying leaves its vehicles where they were last seen, as landed: the others keep out of
-  their columns, and its claims end.
+  their columns, and its claims end. A part not heard from yet, or silent for STALE_S while a vehicle of
+  it was last seen airborne, holds every landing decision (the vehicles hover) until it is heard again.
 - **One vehicle steps aside at a time, across parts.** A vehicle that must step aside and sees no other part
   stepping or claiming announces a **claim**, keeps hovering for CLAIM_WINDOW_S, and then steps aside only
   if no other part claimed a lower vehicle id meanwhile; otherwise it withdraws and waits. Two claims made
@@ -29,6 +30,7 @@ from gcs.coordination.wire import ID_RE, WireError, _envelope, _field, _open
 from gcs.runtime.landing_order import Seen
 
 LANDING_PERIOD_S = 0.05  # positions out at 20 Hz while flying
+STALE_S = 0.5  # a flying part's positions older than this are not decided on (as a vehicle's own telemetry)
 CLAIM_WINDOW_S = 0.3  # a claim is held this long (wall time) before it steps aside
 MAX_VEHICLES = 64
 
@@ -97,6 +99,7 @@ class LandingPeers:
     claims_won: int = 0
     claims_withdrawn: int = 0
     _states: dict[str, LandingState] = field(default_factory=dict)
+    _received_at: dict[str, float] = field(default_factory=dict)  # monotonic time of each part's last state
     _lost: set[str] = field(default_factory=set)
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -113,6 +116,7 @@ class LandingPeers:
             if old is not None and s.seq <= old.seq:
                 return  # an older message, late
             self._states[s.part] = s
+            self._received_at[s.part] = self.monotonic()
             self.received += 1
 
     def drop(self, part: str) -> None:
@@ -128,9 +132,13 @@ class LandingPeers:
             return {v: x for s in self._states.values() for v, x in s.seen.items()}
 
     def unheard(self) -> list[str]:
-        """The agreed parts, not lost, that have sent no landing message yet (sorted)."""
+        """The agreed parts, not lost, whose vehicles' positions cannot be decided on (sorted): no landing
+        message yet, or none for STALE_S while one of its vehicles was last seen airborne."""
+        now = self.monotonic()
         with self._lock:
-            return sorted(p for p in self.parts if p not in self._states and p not in self._lost)
+            return sorted(p for p in self.parts if p not in self._lost and (
+                p not in self._states or (now - self._received_at[p] > STALE_S
+                                          and any(x.airborne for x in self._states[p].seen.values()))))
 
     def busy(self) -> list[tuple[str, str]]:
         """The other parts' vehicles stepping aside or claiming to: (vehicle id, 'stepping' | 'claim'), sorted."""

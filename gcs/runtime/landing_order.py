@@ -185,8 +185,8 @@ class LandingGuard:
             held = self._stepping or self._claiming
             if self.peers is not None:
                 unheard = self.peers.unheard()
-                if unheard:  # a part whose vehicles' columns are not known yet: nothing is safe
-                    return Wait(f"no positions yet from part(s) {', '.join(unheard)}")
+                if unheard:  # a part whose vehicles' columns are not known (yet, or now): nothing is safe
+                    return Wait(f"no recent positions from part(s) {', '.join(unheard)}")
                 seen = {**self.peers.seen(), **seen}
                 if held is None:  # another part's step aside (or claim) first: no target to search for
                     held = next((f"{v} (another part)" for v, _ in self.peers.busy()), None)

@@ -80,6 +80,7 @@ def test_a_part_believes_another_only_about_the_vehicles_it_agreed_to_fly():
     peers.update(LandingState("pb", 4, {"b2": Seen((9, 9, 9), True)}))  # older, late: dropped
     assert peers.seen() == {"b2": Seen((1, 0, 1), True)}
     assert peers.busy() == [("b2", "stepping")]
+    assert peers.unheard() == ["pc"]  # pc: nothing yet
     peers.drop("pb")  # lost while flying: landed where last seen, its slot free, nothing more believed
     assert peers.seen() == {"b2": Seen((1, 0, 1), False)}
     assert peers.busy() == []
@@ -184,3 +185,29 @@ def test_the_claim_keeps_one_step_aside_at_a_time_across_parts_and_everyone_land
     for a in range(len(ends)):
         for b in range(a + 1, len(ends)):
             assert horizontal_scaled(ends[a].p_W, ends[b].p_W, RADII) >= 1.0, (names[a], names[b], owner)
+
+
+def test_a_flying_part_silent_for_half_a_second_holds_the_decisions_and_a_landed_one_does_not():
+    now = [0.0]
+    peers = LandingPeers("pa", {"pb": ("b2",), "pc": ("c3",)}, monotonic=lambda: now[0])
+    peers.update(LandingState("pb", 1, {"b2": Seen((0, 0, 1), True)}))
+    peers.update(LandingState("pc", 1, {"c3": Seen((1, 0, -1), False)}))
+    assert peers.unheard() == []
+    now[0] = 0.6
+    assert peers.unheard() == ["pb"]  # b2 was flying: its column may have moved
+    g = LandingGuard(RADII, lambda: {"a1": Seen((0.0, 0.0, 0.5), True)}, peers=peers)
+    move = g.decide("a1")
+    assert isinstance(move, Wait)
+    assert "no recent positions from part(s) pb" in move.reason
+    peers.update(LandingState("pb", 2, {"b2": Seen((0, 0, -1), False)}))  # heard again: b2 landed
+    now[0] = 5.0
+    assert peers.unheard() == []  # every vehicle of it on the floor: its silence changes nothing
+    first = g.decide("a1")  # b2 on the floor below a1: a1 must step aside, and claims first
+    assert isinstance(first, Wait)
+    assert "claiming" in first.reason
+    assert peers.claim == "a1"
+    now[0] = 5.31  # no other claim within the window: it steps aside
+    move = g.decide("a1")
+    assert isinstance(move, Sidestep)
+    assert move.above == ("b2",)
+    assert (peers.stepping, peers.claim) == ("a1", None)

@@ -2,7 +2,9 @@
 a `gcs router` on loopback (gcs/coordination/landing_share.py). A vehicle with another part's vehicle below
 it in its column steps aside before it comes down, and two vehicles of different parts that both must step
 aside do it one after the other. Before, each part ordered only its own vehicles: b2 came straight down onto
-a1's spot (0.17 of the separation)."""
+a1's spot (0.16 of the separation, horizontally). In lockstep: two real-time parts of three vehicles on this
+2-core machine (two busy-waiting loops' threads, three emulators) lost an emulator's telemetry for about
+0.5 s in some runs (docs/fleet-coordination.md, "Landing in order across parts")."""
 
 from __future__ import annotations
 
