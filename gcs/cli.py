@@ -73,13 +73,15 @@ def cmd_fly(args: argparse.Namespace) -> int:
         telemetry=args.telemetry == "on", zenoh_config=args.zenoh_config, zenoh_listen=args.zenoh_listen,
         zenoh_connect=tuple(args.zenoh_connect), dashboard=args.dashboard, rrd=args.rrd,
         wait_dashboard_s=args.wait_dashboard, serve_ports=(args.grpc_port, args.web_port),
-        loop_cpu=args.loop_cpu,
+        loop_cpu=args.loop_cpu, loop_wait=args.loop_wait,
     )
-    if args.loop_cpu is not None and not is_fleet_file(args.mission):
-        from gcs.runtime.loop_placement import PlacementError
+    for given, flag in ((args.loop_cpu, f"--loop-cpu {args.loop_cpu}"),
+                        (args.loop_wait, f"--loop-wait {args.loop_wait}")):
+        if given is not None and not is_fleet_file(args.mission):
+            from gcs.runtime.loop_placement import PlacementError
 
-        raise PlacementError(f"--loop-cpu {args.loop_cpu} places a real-time fleet (gcs fly FLEET.yaml --realtime); "
-                             "drop it for a single vehicle")
+            raise PlacementError(f"{flag} is for a real-time fleet (gcs fly FLEET.yaml --realtime); "
+                                 "drop it for a single vehicle")
     if args.vehicles is not None or args.coordinate is not None:  # a part of a fleet (gcs/coordination)
         from gcs.coordination.commands import fly_part
 
@@ -244,6 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--loop-cpu", type=int, default=None, metavar="N",
                    help="a real-time fleet: the ground station on CPU N, its emulators on the other CPUs "
                         "(docs/fleet-flight.md)")
+    f.add_argument("--loop-wait", choices=("spin", "sleep"), default=None,
+                   help="a real-time fleet's loops between deadlines: spin (the default: busy-wait one core, the "
+                        "lowest jitter) or sleep (leave the cores to others: several real-time fleets or parts, or "
+                        "other work, on one machine; docs/fleet-flight.md)")
     f.add_argument("--lockstep", action="store_true", default=None,
                    help="the vehicle at --link is an emulator in lockstep mode")
     f.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to wait for the vehicle (default 10)")

@@ -162,6 +162,14 @@ def fly_fleet(request: FlyRequest, progress: Callable[[str], None] = print, tuni
                                  "--loop-cpu (a lockstep fleet waits for its emulators, not for the clock)")
         LoopPlacement.of(request.loop_cpu).check()  # before anything starts
         tuning = dataclasses.replace(tuning or RealtimeTuning(), loop_cpu=request.loop_cpu)
+    if request.loop_wait is not None:
+        from gcs.runtime.fleet_realtime import RealtimeTuning
+        from gcs.runtime.loop_placement import PlacementError
+
+        if not request.realtime:
+            raise PlacementError(f"--loop-wait {request.loop_wait} is how a real-time fleet's loops wait; add "
+                                 "--realtime or drop --loop-wait (a lockstep fleet waits for its emulators)")
+        tuning = dataclasses.replace(tuning or RealtimeTuning(), hub_spin=request.loop_wait == "spin")
     fleet = load_fleet(request.mission_path)
     problems = fleet_link_problems(fleet)
     if problems:  # before planning and before anything flies

@@ -67,6 +67,7 @@ class FlyRequest:
     unsigned: bool = False  # sitl only: no signing (the default is an ephemeral key per flight)
     serve_ports: tuple[int, int] = (9876, 9090)  # --dashboard serve: (gRPC, web viewer) ports on 127.0.0.1
     loop_cpu: int | None = None  # a real-time fleet: the ground station on this CPU (loop_placement.py)
+    loop_wait: str | None = None  # a real-time fleet's loops between deadlines: spin | sleep (None: spin)
     emulator_cpus: tuple[int, ...] | None = None  # sitl: the CPUs the emulator may use (None: ours)
 
 

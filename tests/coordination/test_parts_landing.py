@@ -2,9 +2,9 @@
 a `gcs router` on loopback (gcs/coordination/landing_share.py). A vehicle with another part's vehicle below
 it in its column steps aside before it comes down, and two vehicles of different parts that both must step
 aside do it one after the other. Before, each part ordered only its own vehicles: b2 came straight down onto
-a1's spot (0.16 of the separation, horizontally). In lockstep: two real-time parts of three vehicles on this
-2-core machine (two busy-waiting loops' threads, three emulators) lost an emulator's telemetry for about
-0.5 s in some runs (docs/fleet-coordination.md, "Landing in order across parts")."""
+a1's spot (0.16 of the separation, horizontally). The first case in real time too, each part's loops
+sleeping between deadlines (--loop-wait sleep: two parts on one 2-core machine; docs/fleet-coordination.md,
+"Landing in order across parts")."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from gcs.runtime.landing_order import horizontal_scaled
 from tests.coordination.conftest import finish, start_part
@@ -35,9 +36,11 @@ def sidestep_spans(folder: Path) -> list[tuple[float, float]]:
     return [(t, phases[k + 1][0]) for k, (t, m) in enumerate(phases) if m == "sidestep" and k + 1 < len(phases)]
 
 
-def test_a_vehicle_above_another_parts_vehicle_steps_aside_before_it_lands(router, tmp_path):
-    a = start_part(STACKED, "a1,c3", router, tmp_path / "a")  # c3 pushed until its monitor trips
-    b = start_part(STACKED, "b2", router, tmp_path / "b")  # b2 0.6 m above a1, in a1's column
+@pytest.mark.parametrize("mode", ["lockstep", pytest.param("realtime", marks=pytest.mark.realtime_fleet)])
+def test_a_vehicle_above_another_parts_vehicle_steps_aside_before_it_lands(router, tmp_path, mode):
+    extra = ("--realtime", "--loop-wait", "sleep") if mode == "realtime" else ()  # two parts, one machine
+    a = start_part(STACKED, "a1,c3", router, tmp_path / "a", *extra)  # c3 pushed until its monitor trips
+    b = start_part(STACKED, "b2", router, tmp_path / "b", *extra)  # b2 0.6 m above a1, in a1's column
     (ca, oa, ea), (cb, ob, eb) = finish(a, 180), finish(b, 180)
     assert ca == 5, oa[-1500:] + ea  # c3's tracking-error abort
     assert cb == 130, ob[-1500:] + eb  # b2 landed by the fleet's policy

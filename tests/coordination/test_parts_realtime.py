@@ -17,6 +17,13 @@ from tests.realtime_slot import one_realtime_fleet
 PERIOD_S = 0.01  # fleet-2-short flies at 100 Hz
 
 
+# Two real-time parts on one 2-core machine: each part's loops sleep between deadlines (--loop-wait sleep).
+# Busy-waiting, the two parts' loops' threads take both cores, and on a loaded machine an emulator then went
+# half a second without the CPU (its vehicle's telemetry stale, its failsafe: 4 of 8 runs of the first test
+# on the code before this stop, 2 of 6 interleaved with sleeping ones); sleeping, 14 of 14 passed.
+SHARED = ("--realtime", "--loop-wait", "sleep")
+
+
 def load(path: Path) -> dict:
     return json.loads(path.read_text())
 
@@ -34,8 +41,8 @@ def first_deadline_unix_s(f: dict) -> dict[str, float]:
 def rt_parts(router, tmp_path_factory):
     base = tmp_path_factory.mktemp("rt-parts")
     with one_realtime_fleet():
-        a = start_part(SHORT, "a1", router, base / "a", "--realtime")
-        b = start_part(SHORT, "b2", router, base / "b", "--realtime")
+        a = start_part(SHORT, "a1", router, base / "a", *SHARED)
+        b = start_part(SHORT, "b2", router, base / "b", *SHARED)
         return finish(a), finish(b), base
 
 
@@ -49,6 +56,8 @@ def test_two_real_time_parts_start_at_one_instant_and_both_complete(rt_parts):
         assert f["faults"] == []
         c = f["coordination"]
         assert c["mode"] == "realtime"
+        assert f["realtime"]["loop_thread"]["spin"] is False  # --loop-wait sleep
+        assert f["realtime"]["tuning"]["hub_spin"] is False
         assert c["parts_lost"] == []  # the part that ended first said so: its token going is no fault
         assert c["shared_start_vehicle_time_s"] is None  # lockstep only
         (v,) = f["vehicles"]
@@ -86,9 +95,10 @@ def test_the_parts_first_ticks_fall_within_one_period_across_processes(rt_parts)
     assert abs(da["a1"] - db["b2"]) <= PERIOD_S + 1e-3
 
 
-def test_a_killed_real_time_part_counts_as_a_fault_and_the_other_part_lands(router, tmp_path, realtime_machine):
-    a = start_part(SHORT, "a1", router, tmp_path / "a", "--realtime")
-    b = start_part(SHORT, "b2", router, tmp_path / "b", "--realtime")
+@pytest.mark.realtime_fleet
+def test_a_killed_real_time_part_counts_as_a_fault_and_the_other_part_lands(router, tmp_path):
+    a = start_part(SHORT, "a1", router, tmp_path / "a", *SHARED)
+    b = start_part(SHORT, "b2", router, tmp_path / "b", *SHARED)
     until_tracking(b, "b2")  # b2 is tracking its plan: kill its ground station (its emulator dies with it)
     b.send_signal(signal.SIGKILL)
     b.communicate(timeout=30)
@@ -103,7 +113,7 @@ def test_a_killed_real_time_part_counts_as_a_fault_and_the_other_part_lands(rout
 
 
 def test_parts_of_two_modes_are_refused_and_nothing_flies(router, tmp_path):
-    a = start_part(SHORT, "a1", router, tmp_path / "a", "--realtime")
+    a = start_part(SHORT, "a1", router, tmp_path / "a", *SHARED)
     b = start_part(SHORT, "b2", router, tmp_path / "b")
     (ca, _oa, ea), (cb, _ob, eb) = finish(a), finish(b)
     assert (ca, cb) == (1, 1), ea + eb

@@ -127,7 +127,8 @@ def test_every_timeline_begins_at_the_shared_fleet_tick_on_its_own_grid(rt2):
     assert start["spread_ms"] >= 0.0
 
 
-def test_a_monitor_trip_in_real_time_lands_that_vehicle_and_land_all_lands_the_other(tmp_path, realtime_machine):
+@pytest.mark.realtime_fleet
+def test_a_monitor_trip_in_real_time_lands_that_vehicle_and_land_all_lands_the_other(tmp_path):
     out = tmp_path / "flight"
     proc = run_fly(fault_fleet(RT, tmp_path, "land_all", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr  # the tracking-error abort's exit code
@@ -149,7 +150,8 @@ def test_a_monitor_trip_in_real_time_lands_that_vehicle_and_land_all_lands_the_o
     _check_loop_figures(f, out)
 
 
-def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path, realtime_machine):
+@pytest.mark.realtime_fleet
+def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path):
     out = tmp_path / "flight"
     proc = run_fly(fault_fleet(RT, tmp_path, "continue", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
@@ -162,7 +164,8 @@ def test_continue_in_real_time_lets_the_other_vehicle_finish(tmp_path, realtime_
     assert f["verdict"] == "not completed"
 
 
-def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tmp_path, realtime_machine):
+@pytest.mark.realtime_fleet
+def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tmp_path):
     out = tmp_path / "flight"
     proc = run_fly(fault_fleet(RT, tmp_path, "hold", PUSH_N), out)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr
@@ -179,8 +182,8 @@ def test_hold_in_real_time_hovers_the_other_vehicle_for_hover_s_then_lands_it(tm
     assert a1["exit_reason"].startswith("interrupted")
 
 
-def test_an_emulator_killed_in_real_time_fails_that_vehicle_and_land_all_lands_the_other(tmp_path,
-                                                                                          realtime_machine):
+@pytest.mark.realtime_fleet
+def test_an_emulator_killed_in_real_time_fails_that_vehicle_and_land_all_lands_the_other(tmp_path):
     import os
     import re
     import signal
@@ -210,7 +213,8 @@ def test_an_emulator_killed_in_real_time_fails_that_vehicle_and_land_all_lands_t
     assert a1["phases_s"]["track"][1] < 3.0
 
 
-def test_a_second_ctrl_c_still_leaves_fleet_json_with_each_vehicles_last_record(tmp_path, realtime_machine):
+@pytest.mark.realtime_fleet
+def test_a_second_ctrl_c_still_leaves_fleet_json_with_each_vehicles_last_record(tmp_path):
     import re
     import signal
 

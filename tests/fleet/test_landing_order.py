@@ -8,7 +8,6 @@ b2 itself the faulty one: its own tracking-error landing steps aside too."""
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import subprocess
@@ -30,7 +29,6 @@ from gcs.runtime.landing_order import (
     horizontal_scaled,
     landing_move,
 )
-from tests.realtime_slot import one_realtime_fleet
 
 RADII = (0.12, 0.12, 0.3)
 STACKED = Path(__file__).parent / "data" / "fleet-3-stacked.yaml"
@@ -132,14 +130,12 @@ def _truth(folder: Path) -> np.ndarray:
     return np.loadtxt(folder / "truth.csv", delimiter=",", skiprows=1)  # t, x, y, z, ...
 
 
-@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+@pytest.mark.parametrize("mode", ["lockstep", pytest.param("realtime", marks=pytest.mark.realtime_fleet)])
 def test_land_all_steps_the_upper_vehicle_aside_before_it_comes_down(tmp_path, mode):
     out = tmp_path / "flight"
     extra = ["--realtime"] if mode == "realtime" else []
-    with one_realtime_fleet() if mode == "realtime" else contextlib.nullcontext():
-        proc = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(STACKED), "--out", str(out),
-                               "--perfect-sensing", "--telemetry", "off", *extra], capture_output=True, text=True,
-                              timeout=180, check=False)
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "fly", str(STACKED), "--out", str(out), "--perfect-sensing",
+                           "--telemetry", "off", *extra], capture_output=True, text=True, timeout=180, check=False)
     assert proc.returncode == 5, proc.stdout[-2000:] + proc.stderr  # c3's tracking-error abort
     f = json.loads((out / "fleet.json").read_text())
     assert f["faults"][0]["vehicle"] == "c3"

@@ -96,6 +96,8 @@ def _gcs(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
     ((str(RT), "--realtime", "--loop-cpu", "4096"), "--loop-cpu 4096: this process may run on CPUs"),
     ((str(RT), "--loop-cpu", "0"), "add --realtime or drop --loop-cpu"),
     ((str(SINGLE), "--realtime", "--loop-cpu", "0"), "drop it for a single vehicle"),
+    ((str(RT), "--loop-wait", "sleep"), "add --realtime or drop --loop-wait"),
+    ((str(SINGLE), "--realtime", "--loop-wait", "sleep"), "--loop-wait sleep is for a real-time fleet"),
 ])
 def test_placements_that_cannot_be_had_are_refused_before_anything_flies(tmp_path, args, says):
     r = _gcs(*args, "--out", str(tmp_path / "f"), "--telemetry", "off")
@@ -124,7 +126,8 @@ def _allowed(pid: int, tid: int | None = None) -> str:
 
 
 @two_cpus
-def test_a_real_time_fleet_on_a_cpu_of_its_own(tmp_path, realtime_machine):
+@pytest.mark.realtime_fleet
+def test_a_real_time_fleet_on_a_cpu_of_its_own(tmp_path):
     """The 2-vehicle real-time fleet with --loop-cpu: while it flies, its loops' thread and its vehicles'
     threads are on that CPU and both emulators on the others; it completes; fleet.json says where it ran."""
     cpu = CPUS[0]
