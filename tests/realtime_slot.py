@@ -31,30 +31,27 @@ TURNSTILE = _DIR / f"flatgcs-tests-turnstile-{os.getuid()}.lock"
 
 
 @contextlib.contextmanager
+def _flocked(path: Path, how: int) -> Iterator[None]:
+    """Hold an flock (fcntl.LOCK_EX or LOCK_SH) on path while inside."""
+    with open(path, "a") as f:
+        fcntl.flock(f, how)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+@contextlib.contextmanager
 def one_realtime_fleet() -> Iterator[None]:
     """The machine to this flight: every other worker's test ended, and no new one starts meanwhile."""
-    with open(TURNSTILE, "a") as turn, open(MACHINE, "a") as machine:
-        fcntl.flock(turn, fcntl.LOCK_EX)
-        try:
-            fcntl.flock(machine, fcntl.LOCK_EX)
-            try:
-                yield
-            finally:
-                fcntl.flock(machine, fcntl.LOCK_UN)
-        finally:
-            fcntl.flock(turn, fcntl.LOCK_UN)
+    with _flocked(TURNSTILE, fcntl.LOCK_EX), _flocked(MACHINE, fcntl.LOCK_EX):
+        yield
 
 
 @contextlib.contextmanager
 def sharing_the_machine() -> Iterator[None]:
     """An ordinary test: runs beside other ordinary tests, never beside a real-time fleet flight."""
-    with open(TURNSTILE, "a") as turn, open(MACHINE, "a") as machine:
-        fcntl.flock(turn, fcntl.LOCK_EX)  # behind any real-time flight waiting for the machine
-        try:
-            fcntl.flock(machine, fcntl.LOCK_SH)
-        finally:
-            fcntl.flock(turn, fcntl.LOCK_UN)
-        try:
-            yield
-        finally:
-            fcntl.flock(machine, fcntl.LOCK_UN)
+    with contextlib.ExitStack() as stack:
+        with _flocked(TURNSTILE, fcntl.LOCK_EX):  # behind any real-time flight waiting for the machine
+            stack.enter_context(_flocked(MACHINE, fcntl.LOCK_SH))
+        yield

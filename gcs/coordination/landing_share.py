@@ -161,7 +161,8 @@ class LandingPeers:
 
     def report(self) -> dict[str, Any]:
         with self._lock:
-            remote = sorted(v for s in self._states.values() for v in s.seen)
-        return {"period_s": LANDING_PERIOD_S, "claim_window_s": self.window_s, "remote_vehicles_seen": remote,
-                "states_received": self.received, "states_ignored": self.ignored, "claims_won": self.claims_won,
-                "claims_withdrawn": self.claims_withdrawn, "parts_lost": sorted(self._lost)}
+            return {"period_s": LANDING_PERIOD_S, "claim_window_s": self.window_s,
+                    "remote_vehicles_seen": sorted(v for s in self._states.values() for v in s.seen),
+                    "states_received": self.received, "states_ignored": self.ignored,
+                    "claims_won": self.claims_won, "claims_withdrawn": self.claims_withdrawn,
+                    "parts_lost": sorted(self._lost)}

@@ -11,7 +11,8 @@
    in real time, ``realtime_start()`` gives the real-time shared start the instant every part starts at, and
    ``realtime_done()`` says this part's vehicles ended; every part must fly the same ``mode``); a local
    vehicle's fault is published (``publish_fault``); another part's fault, a user's ``gcs abort``, or a
-   part whose liveliness token vanished while its vehicles flew reach ``on_abort``;
+   part whose liveliness token vanished while its vehicles flew reach ``on_abort``; ``share_landing``
+   publishes this part's vehicles' positions for the landing order across parts (landing_share.py);
 4. ``finish()`` then ``close()``; ``record()`` is what fleet.json keeps under "coordination".
 """
 
@@ -116,6 +117,7 @@ class FleetPart:
         self._decls: list[Any] = []
         self.landing_peers: Any = None  # gcs/coordination/landing_share.py LandingPeers, once flying
         self._landing_wake = threading.Event()
+        self._landing_thread: threading.Thread | None = None
         self._landing_stop = threading.Event()
 
     # ---- session ---------------------------------------------------------------------------------
@@ -474,7 +476,7 @@ class FleetPart:
         return peers
 
     def _stop_landing(self) -> None:
-        t = getattr(self, "_landing_thread", None)
+        t = self._landing_thread
         if t is not None:
             self._landing_stop.set()
             self._landing_wake.set()

@@ -205,16 +205,13 @@ class LandingGuard:
         other part claimed a lower vehicle id meanwhile (module docstring of gcs/coordination/landing_share.py)."""
         if not isinstance(move, Sidestep):
             if self._claiming == vid:  # no longer needed, or no clear spot any more: withdraw
-                self._claiming = None
-                peers.announce(None, None)
+                self._withdraw(peers, to_another=False)
             return move
         busy = peers.busy()
         stepping = [v for v, what in busy if what == "stepping"]
         if stepping:
             if self._claiming == vid:
-                self._claiming = None
-                peers.claims_withdrawn += 1
-                peers.announce(None, None)
+                self._withdraw(peers, to_another=True)
             return Wait(f"{stepping[0]} (another part) is stepping aside first")
         if self._claiming != vid:
             if busy:
@@ -226,14 +223,19 @@ class LandingGuard:
             return Wait("claiming the next step aside across the fleet's parts")
         lower = [v for v, _ in busy if v < vid]
         if lower:
-            self._claiming = None
-            peers.claims_withdrawn += 1
-            peers.announce(None, None)
+            self._withdraw(peers, to_another=True)
             return Wait(f"{lower[0]} (another part) claimed the step aside first")
         self._claiming = None
         peers.claims_won += 1
         peers.announce(vid, None)
         return move
+
+    def _withdraw(self, peers: Peers, to_another: bool) -> None:
+        """Give up this part's claim (``to_another``: counted, another part goes first)."""
+        self._claiming = None
+        if to_another:
+            peers.claims_withdrawn += 1
+        peers.announce(None, None)
 
     def done(self, vid: str) -> None:
         with self._lock:
